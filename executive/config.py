@@ -1,0 +1,201 @@
+"""Typed run configuration: table, robot mounting, objects, goal regions, motion limits, run options.
+
+Loaded from YAML, validated before anything moves. Unknown keys are errors, and every error names
+the offending field (``robot.push_speed_mps: must be > 0``) so a user can fix a file without reading
+code.
+"""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+from typing import Any, Literal
+
+import yaml
+from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
+
+from executive.world import Colour
+
+
+class ConfigError(ValueError):
+    """Invalid configuration; the message names the field and the reason."""
+
+
+class _Strict(BaseModel):
+    model_config = ConfigDict(extra="forbid", frozen=True)
+
+
+class Area(_Strict):
+    """An axis-aligned rectangle on the table, in the table frame."""
+
+    centre_xy_m: tuple[float, float]
+    size_xy_m: tuple[float, float]
+
+    @field_validator("size_xy_m")
+    @classmethod
+    def _positive(cls, v: tuple[float, float]) -> tuple[float, float]:
+        if v[0] <= 0 or v[1] <= 0:
+            raise ValueError("both sides must be > 0")
+        return v
+
+    def bounds(self) -> tuple[float, float, float, float]:
+        """(x_min, x_max, y_min, y_max)."""
+        cx, cy = self.centre_xy_m
+        sx, sy = self.size_xy_m
+        return (cx - sx / 2, cx + sx / 2, cy - sy / 2, cy + sy / 2)
+
+
+class TableConfig(_Strict):
+    """Table top at z = 0 of the table frame; ``x_near_m`` is its edge nearest the robot."""
+
+    size_x_m: float = Field(0.8, gt=0)
+    size_y_m: float = Field(1.5, gt=0)
+    thickness_m: float = Field(0.03, gt=0)
+    x_near_m: float = 0.15
+    friction: float = Field(0.5, ge=0)
+
+    def bounds(self) -> tuple[float, float, float, float]:
+        return (self.x_near_m, self.x_near_m + self.size_x_m, -self.size_y_m / 2, self.size_y_m / 2)
+
+
+class MountingConfig(_Strict):
+    """Pose of the robot's ``base_link`` in the table frame (T_table_base)."""
+
+    p_table_base_m: tuple[float, float, float] = (0.0, 0.0, -0.08)
+    yaw_rad: float = 0.0
+
+
+class ObjectSpec(_Strict):
+    radius_m: float = Field(0.033, gt=0)
+    height_m: float = Field(0.115, gt=0)
+    mass_kg: float = Field(1.394, gt=0)
+    friction: float = Field(0.8, ge=0)
+
+
+class ObjectPlacement(_Strict):
+    colour: Colour
+    xy_m: tuple[float, float]
+
+
+class GoalPlacement(_Strict):
+    colour: Colour
+    xy_m: tuple[float, float]
+
+
+class ScenarioConfig(_Strict):
+    """What is on the table. Either generated from the seed, or given explicitly."""
+
+    n_objects: int = Field(5, ge=1, le=20)
+    object_area: Area = Area(centre_xy_m=(0.47, -0.15), size_xy_m=(0.35, 0.6))
+    goal_area: Area = Area(centre_xy_m=(0.40, 0.30), size_xy_m=(0.25, 0.4))
+    goal_radius_m: float = Field(0.10, gt=0)
+    min_separation_m: float = Field(0.08, gt=0)
+    objects: tuple[ObjectPlacement, ...] | None = None
+    goals: tuple[GoalPlacement, ...] | None = None
+
+    @model_validator(mode="after")
+    def _explicit_scene(self) -> ScenarioConfig:
+        if self.goals is not None:
+            colours = sorted(g.colour.value for g in self.goals)
+            if colours != ["blue", "red"]:
+                raise ValueError("goals: need exactly one red and one blue goal")
+        return self
+
+
+class GripperConfig(_Strict):
+    """A two-finger gripper of Robotiq 2F-85 size on ``tool0``."""
+
+    tcp_offset_m: float = Field(0.145, gt=0, description="tool0 to the centre of the finger pads")
+    stroke_m: float = Field(0.085, gt=0)
+    actuation_time_s: float = Field(0.6, gt=0)
+    force_n: float = Field(100.0, gt=0)
+
+
+class MotionLimits(_Strict):
+    """UR-like limits used by ruckig for every joint motion."""
+
+    joint_velocity_radps: float = Field(1.05, gt=0, le=math.pi)
+    joint_acceleration_radps2: float = Field(1.4, gt=0)
+    joint_jerk_radps3: float = Field(10.0, gt=0)
+    linear_speed_mps: float = Field(0.25, gt=0)
+    linear_acceleration_mps2: float = Field(1.2, gt=0)
+    linear_jerk_mps3: float = Field(10.0, gt=0)
+    max_joint_step_rad: float = Field(0.05, gt=0, description="per control step on a Cartesian line")
+
+
+class RobotConfig(_Strict):
+    home_joints_rad: tuple[float, float, float, float, float, float] = (
+        0.0, -1.9, 1.9, -1.571, -1.571, 0.0,
+    )
+    control_rate_hz: float = Field(125.0, gt=0)
+    limits: MotionLimits = MotionLimits()
+    gripper: GripperConfig = GripperConfig()
+    push_height_m: float = Field(0.06, description="tool0 above the table during a push")
+    push_speed_mps: float = Field(0.1, gt=0)
+    approach_height_m: float = Field(0.20, gt=0, description="tool0 above the table before descending")
+    retract_lift_m: float = Field(0.10, gt=0)
+    grasp_height_m: float = Field(0.08, gt=0, description="finger pads above the table when grasping")
+    pregrasp_lift_m: float = Field(0.10, gt=0)
+    place_padding_m: float = Field(0.04, ge=0)
+
+
+class RunConfig(_Strict):
+    """Top level of a config file."""
+
+    seed: int = 0
+    method: Literal["push-pick", "pick"] = "push-pick"
+    driver: Literal["pybullet"] = "pybullet"
+    perception: Literal["truth"] = "truth"
+    max_actions: int = Field(40, ge=1)
+    max_sim_time_s: float = Field(1800.0, gt=0)
+    tick_period_s: float = Field(0.05, gt=0)
+    physics_rate_hz: float = Field(240.0, gt=0)
+    table: TableConfig = TableConfig()
+    mounting: MountingConfig = MountingConfig()
+    object_spec: ObjectSpec = ObjectSpec()
+    scenario: ScenarioConfig = ScenarioConfig()
+    robot: RobotConfig = RobotConfig()
+
+
+def _format_error(err: ValidationError) -> str:
+    first = err.errors()[0]
+    where = ".".join(str(p) for p in first["loc"]) or "<root>"
+    msg = first["msg"]
+    if first["type"] == "extra_forbidden":
+        msg = "unknown key"
+    return f"{where}: {msg}"
+
+
+def config_from_dict(data: dict[str, Any]) -> RunConfig:
+    try:
+        return RunConfig.model_validate(data)
+    except ValidationError as err:
+        raise ConfigError(_format_error(err)) from None
+
+
+def load_config(path: Path | str | None, overrides: dict[str, Any] | None = None) -> RunConfig:
+    """Read a YAML config (or the defaults when ``path`` is None) and apply dotted ``overrides``."""
+    data: dict[str, Any] = {}
+    if path is not None:
+        p = Path(path)
+        try:
+            loaded = yaml.safe_load(p.read_text())
+        except FileNotFoundError:
+            raise ConfigError(f"{p}: no such config file") from None
+        except yaml.YAMLError as err:
+            raise ConfigError(f"{p}: not valid YAML ({err.__class__.__name__})") from None
+        if loaded is None:
+            loaded = {}
+        if not isinstance(loaded, dict):
+            raise ConfigError(f"{p}: the top level must be a mapping")
+        data = loaded
+    for dotted, value in (overrides or {}).items():
+        node = data
+        *parents, leaf = dotted.split(".")
+        for key in parents:
+            child = node.setdefault(key, {})
+            if not isinstance(child, dict):
+                raise ConfigError(f"{dotted}: {key} is not a mapping")
+            node = child
+        node[leaf] = value
+    return config_from_dict(data)

@@ -1,0 +1,29 @@
+"""Everything a behaviour may use, bound once in ``setup()`` (py_trees passes it as ``context=``)."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from executive.config import RunConfig
+from executive.drivers.protocol import Driver
+from executive.geometry import Matrix4
+from executive.motion.generator import MotionGenerator
+from executive.perception.protocol import ObjectPerception
+from executive.planning.actions import Planner
+from executive.report import EpisodeLog
+from executive.world import GoalRegion
+
+
+@dataclass
+class ExecutiveContext:
+    config: RunConfig
+    driver: Driver
+    perception: ObjectPerception
+    motion: MotionGenerator
+    planners: dict[str, Planner]  # by name: "greedy", "pick-only"
+    goals: tuple[GoalRegion, ...]
+    T_table_base: Matrix4
+    rng: np.random.Generator
+    log: EpisodeLog

@@ -1,0 +1,1 @@
+"""Robot drivers behind one protocol (:mod:`executive.drivers.protocol`)."""

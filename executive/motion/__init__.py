@@ -1,0 +1,1 @@
+"""Kinematics (pinocchio) and trajectories (ruckig) for the UR5."""

@@ -1,0 +1,25 @@
+"""One interface for every source of object poses, so the tree does not know which one runs."""
+
+from __future__ import annotations
+
+from typing import Protocol
+
+from executive.world import ObjectState
+
+
+class PerceptionError(RuntimeError):
+    """No usable observation (no table, no frame, no objects where some must be)."""
+
+
+class ObjectPerception(Protocol):
+    name: str  # "truth" or "camera": reported in the run summary's ``perception`` key
+
+    def perceive(self) -> tuple[ObjectState, ...]:
+        """Objects on the table now, in the table frame."""
+        ...
+
+
+class GroundTruthSource(Protocol):
+    """Implemented by simulators: where every object really is."""
+
+    def true_objects(self) -> tuple[ObjectState, ...]: ...

@@ -1,0 +1,91 @@
+"""Scenes: the seeded generator of the reference setup, explicit scenes from config, the mounting.
+
+Same seed, same scene, bit for bit: the generator draws only from the ``numpy.random.Generator`` it is
+given, in a fixed order (goals first, then colours and positions object by object).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from executive.config import Area, ConfigError, MountingConfig, ScenarioConfig
+from executive.geometry import Matrix4, make_transform, rot_z
+from executive.world import Colour, GoalRegion, ObjectState, WorldState
+
+MAX_SAMPLING_ATTEMPTS = 10_000
+
+
+@dataclass(frozen=True)
+class Scene:
+    objects: tuple[ObjectState, ...]
+    goals: tuple[GoalRegion, ...]
+
+    def world(self) -> WorldState:
+        return WorldState(objects=self.objects, goals=self.goals)
+
+
+def T_table_base(mounting: MountingConfig) -> Matrix4:
+    return make_transform(rot_z(mounting.yaw_rad), mounting.p_table_base_m)
+
+
+def _uniform_in(area: Area, rng: np.random.Generator) -> tuple[float, float]:
+    x_min, x_max, y_min, y_max = area.bounds()
+    return (float(rng.uniform(x_min, x_max)), float(rng.uniform(y_min, y_max)))
+
+
+def generate_scene(config: ScenarioConfig, rng: np.random.Generator) -> Scene:
+    """The reference setup's random scene, or the explicit one when the config lists objects/goals."""
+    if config.goals is not None:
+        goals = tuple(GoalRegion(g.colour, g.xy_m, config.goal_radius_m) for g in config.goals)
+    else:
+        goals = _sample_goals(config, rng)
+    if config.objects is not None:
+        objects = tuple(
+            ObjectState(i, o.colour, o.xy_m) for i, o in enumerate(config.objects)
+        )
+        _check_separation(objects, config.min_separation_m)
+    else:
+        objects = _sample_objects(config, rng)
+    return Scene(objects=objects, goals=goals)
+
+
+def _sample_goals(config: ScenarioConfig, rng: np.random.Generator) -> tuple[GoalRegion, ...]:
+    for _ in range(MAX_SAMPLING_ATTEMPTS):
+        red = _uniform_in(config.goal_area, rng)
+        blue = _uniform_in(config.goal_area, rng)
+        if math.dist(red, blue) >= 2 * config.goal_radius_m:
+            return (
+                GoalRegion(Colour.RED, red, config.goal_radius_m),
+                GoalRegion(Colour.BLUE, blue, config.goal_radius_m),
+            )
+    raise ConfigError("scenario.goal_area: too small for two non-overlapping goal circles")
+
+
+def _sample_objects(config: ScenarioConfig, rng: np.random.Generator) -> tuple[ObjectState, ...]:
+    objects: list[ObjectState] = []
+    for object_id in range(config.n_objects):
+        colour = Colour.RED if rng.random() < 0.5 else Colour.BLUE
+        for _ in range(MAX_SAMPLING_ATTEMPTS):
+            p = _uniform_in(config.object_area, rng)
+            if all(math.dist(p, o.p_table_object) >= config.min_separation_m for o in objects):
+                objects.append(ObjectState(object_id, colour, p))
+                break
+        else:
+            raise ConfigError(
+                f"scenario.n_objects: {config.n_objects} objects do not fit in scenario.object_area "
+                f"{config.min_separation_m} m apart"
+            )
+    return tuple(objects)
+
+
+def _check_separation(objects: tuple[ObjectState, ...], min_separation_m: float) -> None:
+    for i, a in enumerate(objects):
+        for b in objects[i + 1 :]:
+            if math.dist(a.p_table_object, b.p_table_object) < min_separation_m:
+                raise ConfigError(
+                    f"scenario.objects: objects {a.object_id} and {b.object_id} are closer than "
+                    f"{min_separation_m} m"
+                )
