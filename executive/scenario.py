@@ -27,6 +27,15 @@ class Scene:
         return WorldState(objects=self.objects, goals=self.goals)
 
 
+def episode_rngs(seed: int) -> tuple[np.random.Generator, np.random.Generator]:
+    """The episode's scene and planning generators, both spawned from the one seed.
+
+    Spawning keeps the scene identical for every method on a seed, whatever the planner draws later.
+    """
+    scene_seq, plan_seq = np.random.SeedSequence(seed).spawn(2)
+    return np.random.default_rng(scene_seq), np.random.default_rng(plan_seq)
+
+
 def T_table_base(mounting: MountingConfig) -> Matrix4:
     return make_transform(rot_z(mounting.yaw_rad), mounting.p_table_base_m)
 

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from typing import Protocol
+from typing import Protocol, runtime_checkable
 
 from executive.world import ObjectState
 
@@ -19,6 +19,7 @@ class ObjectPerception(Protocol):
         ...
 
 
+@runtime_checkable
 class GroundTruthSource(Protocol):
     """Implemented by simulators: where every object really is."""
 

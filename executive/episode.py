@@ -1,0 +1,148 @@
+"""One sorting episode: build the world, the driver, the planners and the tree, then tick to the end.
+
+The loop is the only place simulated time advances: tick the tree, then let the driver run for one
+tick period. It is bounded by the config's simulated-time budget and the tree's own step budget, so an
+episode always ends, sorted or not, with the robot at rest.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import py_trees
+
+from executive.config import ConfigError, RunConfig
+from executive.context import ExecutiveContext
+from executive.drivers.protocol import Driver
+from executive.motion.generator import MotionGenerator
+from executive.motion.kinematics import UR5Kinematics
+from executive.perception.protocol import GroundTruthSource
+from executive.perception.truth import TruthPerception
+from executive.planning.factory import make_planners
+from executive.report import ActionRecord, EpisodeLog
+from executive.scenario import Scene, T_table_base, episode_rngs, generate_scene
+from executive.trees import load_tree
+from executive.world import WorldState
+
+TREES_DIR = Path(__file__).resolve().parent.parent / "trees"
+DEFAULT_TREES = {"push-pick": "push_pick.yaml", "pick": "pick.yaml"}
+PLANNER_BY_METHOD = {"push-pick": "greedy", "pick": "pick-only"}
+
+
+def default_tree_path(method: str) -> Path:
+    return TREES_DIR / DEFAULT_TREES[method]
+
+
+@dataclass(frozen=True)
+class EpisodeResult:
+    summary: dict[str, Any]
+    log: EpisodeLog
+    final_world: WorldState
+    tree_status: py_trees.common.Status
+
+
+def make_driver(config: RunConfig, scene: Scene) -> Driver:
+    if config.driver == "pybullet":
+        from executive.drivers.pybullet_driver import PyBulletDriver
+
+        return PyBulletDriver(config, scene)
+    raise ConfigError(f"driver: unknown driver {config.driver!r}")
+
+
+def run_episode(
+    config: RunConfig,
+    tree_path: Path | None = None,
+    on_action: Callable[[ActionRecord], None] | None = None,
+) -> EpisodeResult:
+    """Run one episode to its end and return its summary (the ``--json`` object) and log."""
+    tree_file = tree_path or default_tree_path(config.method)
+    root = load_tree(tree_file)  # invalid trees fail here, before anything connects or moves
+    scene_rng, plan_rng = episode_rngs(config.seed)
+    scene = generate_scene(config.scenario, scene_rng)
+    T_tb = T_table_base(config.mounting)
+    driver = make_driver(config, scene)
+    if not isinstance(driver, GroundTruthSource):
+        raise ConfigError(f"perception: 'truth' needs a simulator; driver {driver.name!r} has no truth")
+    kinematics = UR5Kinematics()
+    motion = MotionGenerator(kinematics, config.robot.limits, config.robot.control_rate_hz)
+    log = EpisodeLog()
+    driver.connect()
+    try:
+        perception = TruthPerception(driver)
+        context = ExecutiveContext(
+            config=config,
+            driver=driver,
+            perception=perception,
+            motion=motion,
+            planners=make_planners(config, T_tb, motion),
+            goals=scene.goals,
+            T_table_base=T_tb,
+            rng=plan_rng,
+            log=log,
+        )
+        tree = py_trees.trees.BehaviourTree(root)
+        tree.setup(context=context)
+        reported = 0
+        wall_start = time.perf_counter()
+        while driver.now_s() < config.max_sim_time_s:
+            tree.tick()
+            # An action's record is complete once the next perception has measured its outcome.
+            while on_action is not None and reported < len(log.actions) - 1:
+                on_action(log.actions[reported])
+                reported += 1
+            if tree.root.status in (py_trees.common.Status.SUCCESS, py_trees.common.Status.FAILURE):
+                break
+            driver.advance(config.tick_period_s)
+        status = tree.root.status
+        if status == py_trees.common.Status.RUNNING:
+            tree.interrupt()  # out of simulated time: preempt, which cancels any running motion
+        wall_s = time.perf_counter() - wall_start
+        if on_action is not None:
+            for record in log.actions[reported:]:
+                on_action(record)
+        final = WorldState(objects=perception.perceive(), goals=scene.goals)
+        summary = _summary(config, tree_file, context, final, status, wall_s)
+    finally:
+        driver.close()
+    return EpisodeResult(summary=summary, log=log, final_world=final, tree_status=status)
+
+
+def _summary(
+    config: RunConfig,
+    tree_file: Path,
+    context: ExecutiveContext,
+    final: WorldState,
+    status: py_trees.common.Status,
+    wall_s: float,
+) -> dict[str, Any]:
+    log = context.log
+    if final.all_sorted():
+        outcome = "sorted"
+    elif status == py_trees.common.Status.FAILURE:
+        outcome = "stopped"
+    else:
+        outcome = "out-of-time"
+    return {
+        "method": config.method,
+        "planner": PLANNER_BY_METHOD[config.method],
+        "seed": config.seed,
+        "objects": len(final.objects),
+        "driver": config.driver,
+        "perception": context.perception.name,
+        "sorted": final.all_sorted(),
+        "misplaced": list(final.misplaced()),
+        "outcome": outcome,
+        "actions": log.counts_by_kind(),
+        "robot_time_s": round(sum(r.robot_time_s for r in log.actions), 4),
+        "sim_time_s": round(context.driver.now_s(), 4),
+        "planning_time_s": round(log.planning_time_s, 4),
+        "wall_time_s": round(wall_s, 3),
+        "final_heuristic_m": round(final.heuristic(), 4),
+        "tree": str(tree_file),
+        "failures": [{"t_s": round(t, 3), "node": n, "reason": r} for t, n, r in log.failures],
+        "action_log": log.to_jsonable(),
+    }

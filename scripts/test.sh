@@ -1,0 +1,8 @@
+#!/usr/bin/env bash
+# Set up if needed, then lint, type-check and run the whole test suite.
+set -euo pipefail
+cd "$(dirname "$0")/.."
+bash scripts/bootstrap.sh
+.venv/bin/ruff check executive tests benchmarks
+.venv/bin/mypy executive
+exec .venv/bin/pytest -q "$@"
