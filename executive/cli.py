@@ -73,7 +73,8 @@ def _print_summary(summary: dict[str, Any]) -> None:
     print(
         f"summary: method {summary['method']} seed {summary['seed']} objects {summary['objects']} "
         f"perception {summary['perception']}\n"
-        f"  sorted {str(summary['sorted']).lower()} ({summary['outcome']}), misplaced {summary['misplaced']}\n"
+        f"  sorted {str(summary['sorted']).lower()} ({summary['outcome']}), "
+        f"misplaced {summary['misplaced']}\n"
         f"  actions {actions}\n"
         f"  robot time {summary['robot_time_s']:.2f} s, planning {summary['planning_time_s']:.3f} s, "
         f"wall {summary['wall_time_s']:.1f} s"

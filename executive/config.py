@@ -51,7 +51,7 @@ class TableConfig(_Strict):
     size_x_m: float = Field(0.8, gt=0)
     size_y_m: float = Field(1.5, gt=0)
     thickness_m: float = Field(0.03, gt=0)
-    x_near_m: float = 0.15
+    x_near_m: float = 0.22
     friction: float = Field(0.5, ge=0)
 
     def bounds(self) -> tuple[float, float, float, float]:
@@ -126,6 +126,10 @@ class MotionLimits(_Strict):
 class RobotConfig(_Strict):
     home_joints_rad: tuple[float, float, float, float, float, float] = (
         0.0, -1.9, 1.9, -1.571, -1.571, 0.0,
+    )
+    push_posture_joints_rad: tuple[float, float, float, float, float, float] = Field(
+        (0.0, -1.9, 1.9, -1.571, 1.571, 0.0),
+        description="IK seed for push keyframes: elbow up, wrist up, so the wrist stays above the table",
     )
     control_rate_hz: float = Field(125.0, gt=0)
     limits: MotionLimits = MotionLimits()

@@ -1,7 +1,7 @@
 """Scenes: the seeded generator of the reference setup, explicit scenes from config, the mounting.
 
 Same seed, same scene, bit for bit: the generator draws only from the ``numpy.random.Generator`` it is
-given, in a fixed order (goals first, then colours and positions object by object).
+given, in a fixed order (goals first, then the colours, then positions object by object).
 """
 
 from __future__ import annotations
@@ -73,10 +73,20 @@ def _sample_goals(config: ScenarioConfig, rng: np.random.Generator) -> tuple[Goa
     raise ConfigError("scenario.goal_area: too small for two non-overlapping goal circles")
 
 
+def _balanced_colours(n: int, rng: np.random.Generator) -> list[Colour]:
+    """Half red, half blue (the odd one drawn at random), in random order.
+
+    Independent coin flips (the reference code) put 7 or more objects of one colour in a third of the
+    10-object scenes, and 7 cylinders of r = 0.033 m do not fit a 0.10 m goal with a gripper around them.
+    """
+    n_red = n // 2 + (int(rng.integers(2)) if n % 2 else 0)
+    colours = [Colour.RED] * n_red + [Colour.BLUE] * (n - n_red)
+    return [colours[i] for i in rng.permutation(n)]
+
+
 def _sample_objects(config: ScenarioConfig, rng: np.random.Generator) -> tuple[ObjectState, ...]:
     objects: list[ObjectState] = []
-    for object_id in range(config.n_objects):
-        colour = Colour.RED if rng.random() < 0.5 else Colour.BLUE
+    for object_id, colour in enumerate(_balanced_colours(config.n_objects, rng)):
         for _ in range(MAX_SAMPLING_ATTEMPTS):
             p = _uniform_in(config.object_area, rng)
             if all(math.dist(p, o.p_table_object) >= config.min_separation_m for o in objects):

@@ -28,10 +28,20 @@ def test_generated_scene_respects_the_reference_rules(n: int) -> None:
         assert red.radius_m == blue.radius_m == pytest.approx(0.10)
 
 
-def test_colours_are_fifty_fifty_over_many_scenes() -> None:
-    config = ScenarioConfig(n_objects=10)
-    colours = [o.colour for s in range(200) for o in generate_scene(config, np.random.default_rng(s)).objects]
-    assert 0.45 < colours.count(Colour.RED) / len(colours) < 0.55
+@pytest.mark.parametrize("n", [3, 4, 9, 10])
+def test_colours_are_fifty_fifty_in_every_scene(n: int) -> None:
+    config = ScenarioConfig(n_objects=n)
+    reds = []
+    first_colours = set()
+    for seed in range(50):
+        objects = generate_scene(config, np.random.default_rng(seed)).objects
+        n_red = sum(o.colour is Colour.RED for o in objects)
+        assert n_red in {n // 2, (n + 1) // 2}
+        reds.append(n_red)
+        first_colours.add(objects[0].colour)
+    assert first_colours == {Colour.RED, Colour.BLUE}  # the order is random, not red first
+    if n % 2:
+        assert len(set(reds)) == 2  # the odd object is red in some scenes, blue in others
 
 
 def test_same_seed_same_scene_bit_for_bit() -> None:
@@ -55,11 +65,10 @@ def test_explicit_scene_and_its_errors() -> None:
     )
     scene = generate_scene(config.scenario, np.random.default_rng(0))
     assert [o.colour for o in scene.objects] == [Colour.RED, Colour.BLUE]
-    crowded = config_from_dict(
-        {"scenario": {"objects": [{"colour": "red", "xy_m": [0.4, 0.0]}, {"colour": "red", "xy_m": [0.42, 0.0]}]}}
-    )
-    with pytest.raises(ConfigError, match="scenario.objects: objects 0 and 1 are closer"):
+    two_close = [{"colour": "red", "xy_m": [0.4, 0.0]}, {"colour": "red", "xy_m": [0.42, 0.0]}]
+    crowded = config_from_dict({"scenario": {"objects": two_close}})
+    with pytest.raises(ConfigError, match=r"scenario\.objects: objects 0 and 1 are closer"):
         generate_scene(crowded.scenario, np.random.default_rng(0))
     too_many = ScenarioConfig(n_objects=20, object_area={"centre_xy_m": (0.4, 0), "size_xy_m": (0.1, 0.1)})
-    with pytest.raises(ConfigError, match="scenario.n_objects"):
+    with pytest.raises(ConfigError, match=r"scenario\.n_objects"):
         generate_scene(too_many, np.random.default_rng(0))

@@ -1,0 +1,78 @@
+"""Robot time of Push+Pick&Place vs Pick&Place on the same seeded scenes.
+
+Prints one row per (n, seed), the per-n means and the overall ratio of push-pick to pick robot time.
+Usage: python benchmarks/compare_methods.py --objects 4,6,8 --seeds 1-5 [--jobs 2] [--json PATH]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import statistics
+from concurrent.futures import ProcessPoolExecutor
+from pathlib import Path
+from typing import Any
+
+
+def _range(text: str) -> list[int]:
+    values: list[int] = []
+    for part in text.split(","):
+        if "-" in part:
+            lo, hi = part.split("-")
+            values.extend(range(int(lo), int(hi) + 1))
+        else:
+            values.append(int(part))
+    return values
+
+
+def _episode(job: tuple[int, int, str]) -> dict[str, Any]:
+    from executive.config import load_config
+    from executive.episode import run_episode
+
+    n, seed, method = job
+    config = load_config(None, {"scenario.n_objects": n, "seed": seed, "method": method})
+    summary = run_episode(config).summary
+    summary.pop("action_log")
+    return summary
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0] if __doc__ else None)
+    parser.add_argument("--objects", type=_range, default=_range("4,6,8"))
+    parser.add_argument("--seeds", type=_range, default=_range("1-5"))
+    parser.add_argument("--jobs", type=int, default=2)
+    parser.add_argument("--json", type=Path, dest="json_path")
+    args = parser.parse_args()
+    jobs = [(n, s, m) for n in args.objects for s in args.seeds for m in ("push-pick", "pick")]
+    with ProcessPoolExecutor(max_workers=args.jobs) as pool:
+        results = list(pool.map(_episode, jobs))
+    by_key = {(r["objects"], r["seed"], r["method"]): r for r in results}
+    print(f"{'n':>3} {'seed':>4} {'push-pick s':>12} {'pick s':>8} {'ratio':>6}  pushes picks  sorted")
+    ratios: dict[int, list[float]] = {}
+    for n in args.objects:
+        for seed in args.seeds:
+            pp, pk = by_key[(n, seed, "push-pick")], by_key[(n, seed, "pick")]
+            ratio = pp["robot_time_s"] / pk["robot_time_s"]
+            ratios.setdefault(n, []).append(ratio)
+            print(
+                f"{n:>3} {seed:>4} {pp['robot_time_s']:>12.1f} {pk['robot_time_s']:>8.1f} {ratio:>6.3f}  "
+                f"{pp['actions'].get('push', 0):>6} {pp['actions'].get('pick', 0):>5}  "
+                f"{pp['sorted']}/{pk['sorted']}"
+            )
+    for n, values in ratios.items():
+        pp_mean = statistics.mean(by_key[(n, s, "push-pick")]["robot_time_s"] for s in args.seeds)
+        pk_mean = statistics.mean(by_key[(n, s, "pick")]["robot_time_s"] for s in args.seeds)
+        print(
+            f"n={n}: push-pick {pp_mean:.1f} s, pick {pk_mean:.1f} s, "
+            f"ratio of means {pp_mean / pk_mean:.3f}, mean ratio {statistics.mean(values):.3f}"
+        )
+    total_pp = sum(r["robot_time_s"] for r in results if r["method"] == "push-pick")
+    total_pk = sum(r["robot_time_s"] for r in results if r["method"] == "pick")
+    all_sorted = all(r["sorted"] for r in results)
+    print(f"overall ratio push-pick/pick: {total_pp / total_pk:.3f}; every episode sorted: {all_sorted}")
+    if args.json_path:
+        args.json_path.write_text(json.dumps(results, indent=2) + "\n")
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,76 @@
+"""Conditions: instant checks on the blackboard and the episode log, never touching the robot."""
+
+from __future__ import annotations
+
+from typing import Literal
+
+from py_trees.common import Access, Status
+
+from executive.behaviours.base import PLAN_KEY, WORLD_KEY, ContextBehaviour
+
+ActionKind = Literal["push", "pick"]
+
+
+class AllSorted(ContextBehaviour):
+    """SUCCESS iff the latest perception has every object inside its own goal region."""
+
+    def __init__(self, name: str | None = None) -> None:
+        super().__init__(name or "All Sorted?")
+        self._register(WORLD_KEY, Access.READ)
+
+    def update(self) -> Status:
+        world = self.read_world()
+        if world is None:
+            self.feedback_message = "nothing perceived yet"
+            return Status.FAILURE
+        misplaced = world.misplaced()
+        if misplaced:
+            ids = ", ".join(str(i) for i in misplaced)
+            self.feedback_message = f"{len(misplaced)} of {len(world.objects)} misplaced (ids {ids})"
+            return Status.FAILURE
+        self.feedback_message = f"all {len(world.objects)} objects sorted"
+        return Status.SUCCESS
+
+
+class StepBudgetLeft(ContextBehaviour):
+    """Bounds an episode by the number of planned actions (failed ones count: they cost robot time)."""
+
+    def __init__(self, name: str | None = None, max_actions: int | None = None) -> None:
+        super().__init__(name or "Step Budget Left?")
+        if max_actions is not None and max_actions < 1:
+            raise ValueError(f"{self.name}: max_actions must be >= 1, got {max_actions}")
+        self._max_actions_param = max_actions
+
+    @property
+    def max_actions(self) -> int:
+        if self._max_actions_param is not None:
+            return self._max_actions_param
+        return self.context.config.max_actions
+
+    def update(self) -> Status:
+        used = len(self.context.log.actions)
+        if used < self.max_actions:
+            self.feedback_message = f"{used} of {self.max_actions} actions used"
+            return Status.SUCCESS
+        self.feedback_message = f"budget spent: {used} of {self.max_actions} actions used"
+        return Status.FAILURE
+
+
+class IsAction(ContextBehaviour):
+    """Routes the plan on the blackboard to the branch that executes its kind of action."""
+
+    def __init__(self, name: str | None = None, kind: ActionKind = "push") -> None:
+        if kind not in ("push", "pick"):
+            raise ValueError(f"IsAction: kind must be 'push' or 'pick', got {kind!r}")
+        super().__init__(name or f"Is {kind.capitalize()}?")
+        self.kind: ActionKind = kind
+        self._register(PLAN_KEY, Access.READ)
+
+    def update(self) -> Status:
+        plan = self.read_plan()
+        if plan is None:
+            self.feedback_message = "no plan"
+            return Status.FAILURE
+        actual = plan.chosen.action.kind
+        self.feedback_message = f"plan is a {actual}"
+        return Status.SUCCESS if actual == self.kind else Status.FAILURE

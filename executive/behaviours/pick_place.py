@@ -1,0 +1,58 @@
+"""Pick and place: overhead grasp of one object, carried to its spot in the goal region."""
+
+from __future__ import annotations
+
+from py_trees.common import Access
+
+from executive.behaviours.base import PLAN_KEY
+from executive.behaviours.motion import (
+    TIMEOUT_FACTOR,
+    GripperStep,
+    MotionBehaviour,
+    Step,
+    StepChain,
+    StepError,
+)
+from executive.planning.actions import PickPlaceAction
+
+
+class PickAndPlace(MotionBehaviour):
+    """Skips the initial opening when this node itself last left the gripper open (saves an actuation).
+
+    The driver cannot report whether the fingers are open, so anything else (first run, a failed or
+    preempted run) opens them first.
+    """
+
+    default_name = "Pick And Place"
+
+    def __init__(self, name: str | None = None, timeout_factor: float = TIMEOUT_FACTOR) -> None:
+        super().__init__(name, timeout_factor)
+        self._register(PLAN_KEY, Access.READ)
+        self.gripper_known_open = False
+
+    def build_steps(self, chain: StepChain) -> None:
+        plan = self.read_plan()
+        if plan is None:
+            raise StepError("no plan on the blackboard")
+        action = plan.chosen.action
+        if not isinstance(action, PickPlaceAction):
+            raise StepError(f"the plan is a {action.kind}, not a pick")
+        keyframes = action.keyframes
+        if not self.gripper_known_open:
+            chain.gripper("open gripper", close=False)
+        chain.pose("to pregrasp", keyframes.pregrasp.matrix())
+        chain.linear("linear down", keyframes.grasp.matrix())
+        chain.gripper("close gripper", close=True, require_holding=True)
+        chain.linear("linear up", keyframes.pregrasp.matrix())
+        chain.pose("to preplace", keyframes.preplace.matrix())
+        chain.linear("linear down to place", keyframes.place.matrix())
+        chain.gripper("release", close=False)
+        chain.linear("linear up from place", keyframes.preplace.matrix())
+
+    def on_step_started(self, step: Step) -> None:
+        if isinstance(step, GripperStep):
+            self.gripper_known_open = False  # unknown until the actuation completes
+
+    def on_step_succeeded(self, step: Step) -> None:
+        if isinstance(step, GripperStep):
+            self.gripper_known_open = not step.close

@@ -1,0 +1,177 @@
+"""Turn table-frame push lines and pick/place points into actions with tool0 keyframes in ``base``.
+
+Push: the tool is horizontal at ``robot.push_height_m``, its z axis perpendicular to the push and
+pointing away from the robot base, so the gripper and the wrist behind it sweep broadside like a bar
+(the paper's forearm push). Pick-and-place: overhead grasp, with the yaw about vertical kept in the
+same relation to the radial direction as at home, so the base joint does the turning and the wrist
+hardly spins.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+
+from executive.config import RunConfig
+from executive.geometry import Matrix4, frame_from_axes, invert, make_transform
+from executive.planning.actions import (
+    PickPlaceAction,
+    PickPlaceKeyframes,
+    PushAction,
+    PushKeyframes,
+    ToolPose,
+)
+
+
+@dataclass(frozen=True)
+class PusherGeometry:
+    """The fixed bar that stands in for gripper plus wrist in prediction, in the push plane.
+
+    The bar's long side lies along tool z (perpendicular to the push), its short side along the push.
+    The *pusher reference point* is the bar's centre; a push line is the path of that point. tool0
+    sits ``tool0_behind_reference_m`` behind it along tool z, i.e. towards the robot: the gripper
+    (about 0.17 m from the flange) reaches out past the centre and the wrist links fill the inner end.
+    """
+
+    length_m: float = 0.32  # the reference planner's forearm-plus-gripper rectangle
+    width_m: float = 0.08
+    tool0_behind_reference_m: float = 0.01
+
+
+PUSHER = PusherGeometry()
+
+# Tool x during a push, in the table frame: world down. The MOTION engineer is checking which roll about
+# tool z the UR5 reaches along typical push lines; flip this to +1.0 for "tool x = world up".
+PUSH_TOOL_X_WORLD_Z = -1.0
+
+# Home tool0 orientation in base_link (FK of the default robot.home_joints_rad) and its position; only
+# the angle between the tool x axis and the radial direction matters for choosing grasp yaws.
+HOME_R_BASE_TOOL: NDArray[np.float64] = np.array([[0.0, -1.0, 0.0], [-1.0, 0.0, 0.0], [0.0, 0.0, -1.0]])
+HOME_P_BASE_TOOL: tuple[float, float, float] = (0.35, 0.11, 0.41)
+
+
+def _unit(v: NDArray[np.float64]) -> NDArray[np.float64]:
+    n = float(np.linalg.norm(v))
+    if n < 1e-9:
+        raise ValueError("zero-length direction")
+    return v / n
+
+
+def yaw_offset_from_home(
+    R_base_tool_home: NDArray[np.float64], p_base_tool_home: tuple[float, float, float]
+) -> float:
+    """Angle (rad) from the radial direction to the tool x axis at home, both in the base xy plane."""
+    x_axis = R_base_tool_home[:, 0]
+    tool_x_angle = math.atan2(float(x_axis[1]), float(x_axis[0]))
+    radial_angle = math.atan2(p_base_tool_home[1], p_base_tool_home[0])
+    return tool_x_angle - radial_angle
+
+
+class KeyframeBuilder:
+    """Builds actions from table-frame points; every keyframe is a ``T_base_tool``."""
+
+    def __init__(
+        self,
+        config: RunConfig,
+        T_table_base: Matrix4,
+        R_base_tool_home: NDArray[np.float64] | None = None,
+        p_base_tool_home: tuple[float, float, float] | None = None,
+        pusher: PusherGeometry = PUSHER,
+    ) -> None:
+        """The home pose defaults to the documented one; pass FK of the home joints when known."""
+        self._robot = config.robot
+        self._T_table_base = np.asarray(T_table_base, dtype=np.float64)
+        self._T_base_table = invert(self._T_table_base)
+        self.pusher = pusher
+        R_home = HOME_R_BASE_TOOL if R_base_tool_home is None else np.asarray(R_base_tool_home, dtype=float)
+        p_home = HOME_P_BASE_TOOL if p_base_tool_home is None else p_base_tool_home
+        self._yaw_offset_rad = yaw_offset_from_home(R_home, p_home)
+
+    # --- frames -------------------------------------------------------------------------------------
+
+    def _pose(self, R_table_tool: NDArray[np.float64], p_table_tool: NDArray[np.float64]) -> ToolPose:
+        T_base_tool = self._T_base_table @ make_transform(R_table_tool, p_table_tool)
+        return ToolPose.from_matrix(T_base_tool)
+
+    def _p_table_base_xy(self) -> NDArray[np.float64]:
+        return np.asarray(self._T_table_base[:2, 3], dtype=np.float64)
+
+    def push_tool_z_table(
+        self, p_table_start: tuple[float, float], p_table_end: tuple[float, float]
+    ) -> NDArray[np.float64]:
+        """Unit tool z in the table plane: perpendicular to the push, on the side away from the base."""
+        start = np.asarray(p_table_start, dtype=float)
+        end = np.asarray(p_table_end, dtype=float)
+        d = _unit(end - start)
+        normal = np.array([-d[1], d[0]])
+        radial = 0.5 * (start + end) - self._p_table_base_xy()
+        if float(normal @ radial) < 0.0:
+            normal = -normal
+        return np.array([normal[0], normal[1], 0.0])
+
+    # --- actions ------------------------------------------------------------------------------------
+
+    def push(
+        self, object_id: int, p_table_start: tuple[float, float], p_table_end: tuple[float, float]
+    ) -> PushAction:
+        """A push whose pusher reference point travels from ``p_table_start`` to ``p_table_end``."""
+        robot = self._robot
+        z_tool = self.push_tool_z_table(p_table_start, p_table_end)
+        R_table_tool = frame_from_axes(np.array([0.0, 0.0, PUSH_TOOL_X_WORLD_Z]), z_tool)
+        offset = -self.pusher.tool0_behind_reference_m * z_tool
+
+        def at(p_xy: tuple[float, float], z_m: float) -> ToolPose:
+            return self._pose(R_table_tool, np.array([p_xy[0], p_xy[1], z_m]) + offset)
+
+        keyframes = PushKeyframes(
+            approach=at(p_table_start, robot.approach_height_m),
+            push_start=at(p_table_start, robot.push_height_m),
+            push_end=at(p_table_end, robot.push_height_m),
+            retract=at(p_table_end, robot.push_height_m + robot.retract_lift_m),
+        )
+        return PushAction(
+            object_id=object_id,
+            p_table_start=(float(p_table_start[0]), float(p_table_start[1])),
+            p_table_end=(float(p_table_end[0]), float(p_table_end[1])),
+            speed_mps=robot.push_speed_mps,
+            keyframes=keyframes,
+        )
+
+    def overhead_rotation_table(self, p_table_xy: tuple[float, float]) -> NDArray[np.float64]:
+        """Tool z down, tool x at the home angle from the radial direction (measured in base xy)."""
+        p_base = self._T_base_table @ np.array([p_table_xy[0], p_table_xy[1], 0.0, 1.0])
+        yaw_base = math.atan2(float(p_base[1]), float(p_base[0])) + self._yaw_offset_rad
+        x_base = np.array([math.cos(yaw_base), math.sin(yaw_base), 0.0])
+        R_table_base = self._T_table_base[:3, :3]
+        return frame_from_axes(R_table_base @ x_base, R_table_base @ np.array([0.0, 0.0, -1.0]))
+
+    def pick_place(
+        self, object_id: int, p_table_pick: tuple[float, float], p_table_place: tuple[float, float]
+    ) -> PickPlaceAction:
+        """Overhead grasp with the finger pads at ``robot.grasp_height_m``; place at the same height."""
+        robot = self._robot
+        z_grasp = robot.grasp_height_m + robot.gripper.tcp_offset_m
+        z_above = z_grasp + robot.pregrasp_lift_m
+
+        def at(p_xy: tuple[float, float], z_m: float) -> ToolPose:
+            return self._pose(self.overhead_rotation_table(p_xy), np.array([p_xy[0], p_xy[1], z_m]))
+
+        keyframes = PickPlaceKeyframes(
+            pregrasp=at(p_table_pick, z_above),
+            grasp=at(p_table_pick, z_grasp),
+            preplace=at(p_table_place, z_above),
+            place=at(p_table_place, z_grasp),
+        )
+        return PickPlaceAction(
+            object_id=object_id,
+            p_table_pick=(float(p_table_pick[0]), float(p_table_pick[1])),
+            p_table_place=(float(p_table_place[0]), float(p_table_place[1])),
+            keyframes=keyframes,
+        )
+
+    def tool_height_table_m(self, pose: ToolPose) -> float:
+        """Height of tool0 above the table top, for checks and reports."""
+        return float((self._T_table_base @ pose.matrix())[2, 3])

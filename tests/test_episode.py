@@ -1,0 +1,55 @@
+"""End to end in PyBullet: real physics, real planners, real tree; outcomes from the simulator's poses."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from executive.config import load_config
+from executive.episode import run_episode
+
+SEED = 3
+STABLE_KEYS = {
+    "method", "seed", "objects", "perception", "sorted", "misplaced", "actions", "robot_time_s",
+    "planning_time_s",
+}
+
+
+@pytest.mark.parametrize("method", ["push-pick", "pick"])
+def test_four_objects_end_sorted_in_bounded_simulated_time(method: str) -> None:
+    config = load_config(None, {"scenario.n_objects": 4, "seed": SEED, "method": method})
+    result = run_episode(config)
+    summary = result.summary
+    # Judged from the simulator's own object poses, not the planner's belief.
+    for obj in result.final_world.objects:
+        goal = result.final_world.goal_for(obj.colour)
+        assert goal.contains(obj.p_table_object), f"object {obj.object_id} outside its goal"
+    assert summary["sorted"] is True and summary["misplaced"] == []
+    assert summary["sim_time_s"] < config.max_sim_time_s
+    assert sum(summary["actions"].values()) <= config.max_actions
+    assert summary["robot_time_s"] > 0
+    if method == "pick":
+        assert set(summary["actions"]) == {"pick"}
+
+
+def test_cli_json_summary_has_the_stable_keys(tmp_path: Path) -> None:
+    out = tmp_path / "run.json"
+    result = subprocess.run(
+        [sys.executable, "-m", "executive.cli", "run", "--driver", "pybullet", "--objects", "3",
+         "--seed", "5", "--method", "pick", "--json", str(out)],
+        capture_output=True, text=True, timeout=600,
+    )
+    assert result.returncode == 0, result.stderr
+    summary = json.loads(out.read_text())
+    assert set(summary) >= STABLE_KEYS
+    assert summary["method"] == "pick" and summary["seed"] == 5 and summary["objects"] == 3
+    assert summary["perception"] == "truth"
+    assert isinstance(summary["sorted"], bool)
+    assert "summary:" in result.stdout
+    action_lines = [line for line in result.stdout.splitlines() if line.startswith("#")]
+    assert len(action_lines) == sum(summary["actions"].values())
+    assert all(line.split()[1] == "pick" for line in action_lines)

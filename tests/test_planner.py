@@ -1,0 +1,277 @@
+"""Keyframes, reachability, the greedy push+pick planner and the pick-only baseline, on real kinematics."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from executive.config import RunConfig
+from executive.geometry import Matrix4, rotation_error
+from executive.motion.generator import MotionGenerator
+from executive.motion.kinematics import UR5Kinematics
+from executive.planning.actions import PickPlaceAction, Plan, PlanningError, PushAction
+from executive.planning.factory import make_planners
+from executive.planning.feasibility import ReachabilityCheck
+from executive.planning.greedy import (
+    PLACE_TIERS,
+    REFERENCE_PLACE_TIERS,
+    GreedyPlanner,
+    sample_place_spot,
+)
+from executive.planning.keyframes import PUSHER, KeyframeBuilder
+from executive.planning.pick_only import PickOnlyPlanner
+from executive.planning.predict import PushPredictor
+from executive.scenario import T_table_base
+from executive.world import Colour, GoalRegion, ObjectState, WorldState
+
+CONFIG = RunConfig()
+R = CONFIG.object_spec.radius_m
+T_TABLE_BASE = T_table_base(CONFIG.mounting)
+HOME = np.asarray(CONFIG.robot.home_joints_rad)
+RED_GOAL = GoalRegion(Colour.RED, (0.45, 0.30), 0.10)
+BLUE_GOAL = GoalRegion(Colour.BLUE, (0.25, 0.45), 0.10)
+
+
+@pytest.fixture(scope="module")
+def motion() -> MotionGenerator:
+    return MotionGenerator(UR5Kinematics(), CONFIG.robot.limits, CONFIG.robot.control_rate_hz)
+
+
+@pytest.fixture(scope="module")
+def planners(motion: MotionGenerator) -> dict[str, GreedyPlanner | PickOnlyPlanner]:
+    made = make_planners(CONFIG, T_TABLE_BASE, motion)
+    greedy, pick_only = made["greedy"], made["pick-only"]
+    assert isinstance(greedy, GreedyPlanner) and isinstance(pick_only, PickOnlyPlanner)
+    return {"greedy": greedy, "pick-only": pick_only}
+
+
+def _world(*objects: tuple[Colour, tuple[float, float]]) -> WorldState:
+    return WorldState(
+        tuple(ObjectState(i, c, p) for i, (c, p) in enumerate(objects)), (RED_GOAL, BLUE_GOAL)
+    )
+
+
+def _T_table(T_base_tool: Matrix4) -> Matrix4:
+    return np.asarray(T_TABLE_BASE @ T_base_tool, dtype=np.float64)
+
+
+# --- keyframes --------------------------------------------------------------------------------------
+
+
+def test_push_keyframes_hold_the_tool_horizontal_broadside_and_facing_outward() -> None:
+    kb = KeyframeBuilder(CONFIG, T_TABLE_BASE)
+    push = kb.push(3, (0.45, -0.20), (0.45, 0.20))
+    k = push.keyframes
+    robot = CONFIG.robot
+    start, end = _T_table(k.push_start.matrix()), _T_table(k.push_end.matrix())
+    z_tool, x_tool = start[:3, 2], start[:3, 0]
+    assert z_tool == pytest.approx([1.0, 0.0, 0.0], abs=1e-9)  # perpendicular to +y, away from the base
+    assert x_tool == pytest.approx([0.0, 0.0, -1.0], abs=1e-9)
+    # tool0 sits behind the pusher reference point along tool z, at the push height.
+    assert start[:3, 3] == pytest.approx([0.45 - PUSHER.tool0_behind_reference_m, -0.20, robot.push_height_m])
+    assert end[:3, 3] == pytest.approx([0.45 - PUSHER.tool0_behind_reference_m, 0.20, robot.push_height_m])
+    assert _T_table(k.approach.matrix())[2, 3] == pytest.approx(robot.approach_height_m)
+    assert _T_table(k.retract.matrix())[2, 3] == pytest.approx(robot.push_height_m + robot.retract_lift_m)
+    assert _T_table(k.approach.matrix())[:2, 3] == pytest.approx(start[:2, 3])
+    for pose in (k.approach, k.push_end, k.retract):
+        assert rotation_error(pose.matrix()[:3, :3], k.push_start.matrix()[:3, :3]) < 1e-9
+    assert push.speed_mps == robot.push_speed_mps and push.object_id == 3
+
+
+def test_push_tool_z_is_radially_outward_for_a_diagonal_push() -> None:
+    kb = KeyframeBuilder(CONFIG, T_TABLE_BASE)
+    start, end = (0.30, -0.30), (0.50, 0.10)
+    z_tool = _T_table(kb.push(0, start, end).keyframes.push_start.matrix())[:3, 2]
+    d = np.subtract(end, start) / math.dist(start, end)
+    radial = np.add(start, end) / 2 - T_TABLE_BASE[:2, 3]
+    assert abs(z_tool[2]) < 1e-9 and abs(float(z_tool[:2] @ d)) < 1e-9
+    assert float(z_tool[:2] @ radial) > 0.0
+
+
+def test_pick_keyframes_are_overhead_at_grasp_height(motion: MotionGenerator) -> None:
+    kb = KeyframeBuilder(CONFIG, T_TABLE_BASE)
+    pick = kb.pick_place(1, (0.50, -0.10), (0.40, 0.30)).keyframes
+    robot = CONFIG.robot
+    z_grasp = robot.grasp_height_m + robot.gripper.tcp_offset_m
+    for pose, xy, z in (
+        (pick.grasp, (0.50, -0.10), z_grasp),
+        (pick.pregrasp, (0.50, -0.10), z_grasp + robot.pregrasp_lift_m),
+        (pick.place, (0.40, 0.30), z_grasp),
+        (pick.preplace, (0.40, 0.30), z_grasp + robot.pregrasp_lift_m),
+    ):
+        T = _T_table(pose.matrix())
+        assert T[:3, 3] == pytest.approx([xy[0], xy[1], z])
+        assert T[:3, 2] == pytest.approx([0.0, 0.0, -1.0], abs=1e-9)
+
+
+def test_grasp_yaw_at_the_home_position_is_the_home_orientation(motion: MotionGenerator) -> None:
+    """The documented home constants match FK, and the yaw rule reproduces home where home is."""
+    T_base_home = motion.kinematics.fk(HOME)
+    kb = KeyframeBuilder(CONFIG, T_TABLE_BASE)
+    p_table_home = (T_TABLE_BASE @ T_base_home)[:2, 3]
+    grasp = kb.pick_place(0, (p_table_home[0], p_table_home[1]), (0.4, 0.3)).keyframes.grasp
+    assert rotation_error(grasp.matrix()[:3, :3], T_base_home[:3, :3]) < 2e-3
+    # Elsewhere the tool turns with the base joint: the wrist keeps its relation to the radial direction.
+    far = kb.pick_place(0, (0.60, -0.40), (0.4, 0.3)).keyframes.grasp.matrix()
+    radial_angle = math.atan2(far[1, 3], far[0, 3])
+    home_angle = math.atan2(T_base_home[1, 3], T_base_home[0, 3])
+    yaw = math.atan2(far[1, 0], far[0, 0])
+    home_yaw = math.atan2(T_base_home[1, 0], T_base_home[0, 0])
+    assert yaw - radial_angle == pytest.approx(home_yaw - home_angle, abs=2e-3)
+
+
+# --- feasibility ------------------------------------------------------------------------------------
+
+
+def test_reachability_accepts_typical_actions_and_rejects_out_of_reach(motion: MotionGenerator) -> None:
+    kb = KeyframeBuilder(CONFIG, T_TABLE_BASE)
+    check = ReachabilityCheck(motion, HOME, CONFIG.robot.push_posture_joints_rad)
+    push = kb.push(0, (0.45, -0.30), (0.40, 0.25))
+    assert check.ok(push)
+    q_line = check.solve(push)
+    assert len(q_line) == 9  # approach, start, 5 on the line, end, retract
+    T_end = motion.kinematics.fk(q_line[-2])
+    assert T_end[:3, 3] == pytest.approx(push.keyframes.push_end.p_base_tool, abs=1e-4)
+    assert check.ok(kb.pick_place(0, (0.50, -0.10), (0.40, 0.30)))
+    assert not check.ok(kb.pick_place(0, (1.20, -0.10), (0.40, 0.30)))
+    assert not check.ok(kb.push(0, (0.45, 0.10), (1.20, 0.10)))
+
+
+# --- greedy -----------------------------------------------------------------------------------------
+
+
+def test_greedy_prefers_one_push_that_sorts_two_objects_over_either_pick(planners: dict[str, object]) -> None:
+    greedy = planners["greedy"]
+    assert isinstance(greedy, GreedyPlanner)
+    world = _world((Colour.RED, (0.41, -0.10)), (Colour.RED, (0.49, -0.10)))
+    plan = greedy.plan(world, np.random.default_rng(0))
+    assert isinstance(plan, Plan) and plan.planner == "greedy" and plan.planning_time_s > 0.0
+    assert isinstance(plan.chosen.action, PushAction)
+    assert plan.chosen.predicted.misplaced() == ()
+    assert plan.chosen.predicted_heuristic == 0.0
+    picks = [c for c in plan.candidates if c.action.kind == "pick"]
+    assert len(picks) == 2 and len(plan.candidates) == 4
+    assert all(c.predicted_heuristic > 0.2 for c in picks)  # each pick leaves the other one 0.3 m out
+    # Both pushes sort both objects; the tie goes to the lower object id.
+    assert plan.chosen.action.object_id == 0
+
+
+def test_greedy_breaks_a_push_pick_tie_towards_the_pick(planners: dict[str, object]) -> None:
+    """The push of red 0 touches nothing else, so it scores exactly like picking red 0: pick wins."""
+    greedy = planners["greedy"]
+    assert isinstance(greedy, GreedyPlanner)
+    world = _world((Colour.RED, (0.45, 0.05)), (Colour.BLUE, (0.22, 0.30)))
+    plan = greedy.plan(world, np.random.default_rng(1))
+    by_kind = {(c.action.kind, c.action.object_id): c.predicted_heuristic for c in plan.candidates}
+    blue_out_m = BLUE_GOAL.distance_outside((0.22, 0.30))
+    assert by_kind[("push", 0)] == pytest.approx(blue_out_m, abs=1e-9)
+    assert by_kind[("pick", 0)] == pytest.approx(blue_out_m, abs=1e-9)
+    assert min(by_kind[("pick", 1)], by_kind[("push", 1)]) > blue_out_m + 0.05
+    assert (plan.chosen.action.kind, plan.chosen.action.object_id) == ("pick", 0)
+
+
+def test_pick_prediction_places_inside_the_goal_clear_of_others_and_is_seeded(
+    planners: dict[str, object],
+) -> None:
+    greedy = planners["greedy"]
+    assert isinstance(greedy, GreedyPlanner)
+    world = _world(
+        (Colour.RED, (0.50, -0.20)), (Colour.RED, (0.45, 0.39)), (Colour.BLUE, (0.35, -0.10)),
+    )
+    roomy = PLACE_TIERS[0]  # the goal has room, so the first tier's margins hold
+    assert roomy.boundary_margin_m is not None and roomy.extra_gap_m is not None
+    spots = []
+    for seed in (4, 4, 5):
+        pick = next(c for c in greedy.candidates(world, np.random.default_rng(seed))
+                    if c.action.kind == "pick" and c.action.object_id == 0)
+        p = pick.predicted.object(0).p_table_object
+        assert isinstance(pick.action, PickPlaceAction) and pick.action.p_table_place == p
+        assert math.dist(p, RED_GOAL.p_table_centre) <= RED_GOAL.radius_m - roomy.boundary_margin_m
+        for other in pick.predicted.objects[1:]:
+            assert other == world.object(other.object_id)
+            assert math.dist(p, other.p_table_object) >= 2 * R + roomy.extra_gap_m
+        spots.append(p)
+    assert spots[0] == spots[1] and spots[0] != spots[2]
+
+
+def test_the_reference_rule_pads_and_falls_back_when_the_goal_is_crowded() -> None:
+    padding = CONFIG.robot.place_padding_m
+    cx, cy = RED_GOAL.p_table_centre
+    roomy = _world((Colour.RED, (0.50, -0.20)), (Colour.RED, (cx, cy + 0.09)))
+    # Two objects beside the centre leave no spot under the reference rule in the 0.06 m disc.
+    crowded = _world(
+        (Colour.RED, (0.50, -0.20)), (Colour.RED, (cx - 0.045, cy)), (Colour.RED, (cx + 0.045, cy)),
+    )
+    for seed in range(5):
+        spot = sample_place_spot(roomy, 0, CONFIG, np.random.default_rng(seed), REFERENCE_PLACE_TIERS)
+        assert spot is not None
+        assert math.dist(spot, RED_GOAL.p_table_centre) <= RED_GOAL.radius_m - padding
+        assert math.dist(spot, roomy.object(1).p_table_object) >= 2 * R + padding
+        spot = sample_place_spot(crowded, 0, CONFIG, np.random.default_rng(seed), REFERENCE_PLACE_TIERS)
+        assert spot is not None and RED_GOAL.contains(spot)
+        assert math.dist(spot, RED_GOAL.p_table_centre) > RED_GOAL.radius_m - padding
+        assert min(math.dist(spot, o.p_table_object) for o in crowded.objects[1:]) >= 2 * R + 0.02
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_packed_placement_fits_seven_objects_in_one_goal(seed: int) -> None:
+    """Randomly placed discs fill a 0.1 m goal after about four; ten-object scenes need up to seven."""
+    rng = np.random.default_rng(seed)
+    world = _world((Colour.RED, (0.50, -0.20)))
+    placed: list[tuple[float, float]] = []
+    while (spot := sample_place_spot(world, 0, CONFIG, rng)) is not None and len(placed) < 12:
+        placed.append(spot)
+        world = world.with_objects(
+            (*world.objects, ObjectState(len(world.objects), Colour.RED, spot))
+        )
+    assert len(placed) >= 7
+    assert all(RED_GOAL.contains(p) for p in placed)
+    for i, p in enumerate(placed):
+        assert all(math.dist(p, q) >= 2 * R for q in placed[i + 1:])
+
+
+def test_greedy_raises_when_everything_is_sorted(planners: dict[str, object]) -> None:
+    world = _world((Colour.RED, (0.45, 0.31)), (Colour.BLUE, (0.26, 0.44)))
+    for planner in planners.values():
+        assert isinstance(planner, GreedyPlanner | PickOnlyPlanner)
+        with pytest.raises(PlanningError, match="already"):
+            planner.plan(world, np.random.default_rng(0))
+
+
+def test_greedy_raises_when_nothing_is_reachable(motion: MotionGenerator) -> None:
+    kb = KeyframeBuilder(CONFIG, T_TABLE_BASE)
+    far_goals = (GoalRegion(Colour.RED, (1.3, 0.3), 0.1), GoalRegion(Colour.BLUE, (1.3, -0.3), 0.1))
+    world = WorldState((ObjectState(0, Colour.RED, (0.45, -0.1)),), far_goals)
+    check = ReachabilityCheck(motion, HOME, CONFIG.robot.push_posture_joints_rad)
+    greedy = GreedyPlanner(kb, PushPredictor(CONFIG), check, CONFIG)
+    with pytest.raises(PlanningError, match="no feasible action"):
+        greedy.plan(world, np.random.default_rng(0))
+
+
+# --- pick-only --------------------------------------------------------------------------------------
+
+
+def test_pick_only_picks_only_misplaced_objects_in_a_seeded_order(planners: dict[str, object]) -> None:
+    pick_only = planners["pick-only"]
+    assert isinstance(pick_only, PickOnlyPlanner)
+    world = _world(
+        (Colour.RED, (0.50, -0.20)), (Colour.RED, (0.45, 0.30)), (Colour.BLUE, (0.35, -0.10)),
+        (Colour.BLUE, (0.60, -0.35)), (Colour.RED, (0.40, -0.40)),
+    )
+    first_choice = {}
+    for seed in range(12):
+        plan = pick_only.plan(world, np.random.default_rng(seed))
+        assert plan.chosen.action.kind == "pick" and plan.planner == "pick-only"
+        assert plan.candidates == (plan.chosen,)
+        assert plan.chosen.action.object_id in world.misplaced()
+        assert plan.chosen.predicted.misplaced() == tuple(
+            i for i in world.misplaced() if i != plan.chosen.action.object_id
+        )
+        first_choice[seed] = plan.chosen.action.object_id
+    assert 1 not in first_choice.values()  # already in its goal
+    assert len(set(first_choice.values())) > 1
+    again = pick_only.plan(world, np.random.default_rng(7))
+    assert again.chosen.action == pick_only.plan(world, np.random.default_rng(7)).chosen.action
+    assert again.chosen.action.object_id == first_choice[7]

@@ -1,0 +1,109 @@
+"""The pymunk push prediction: where pushed discs end, what it leaves alone, what falls off the table."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from executive.config import RunConfig, config_from_dict
+from executive.motion.generator import MotionGenerator
+from executive.motion.kinematics import UR5Kinematics
+from executive.planning.feasibility import ReachabilityCheck
+from executive.planning.greedy import GreedyPlanner
+from executive.planning.keyframes import PUSHER, KeyframeBuilder
+from executive.planning.predict import PushPredictor, objects_off_table
+from executive.scenario import T_table_base, generate_scene
+from executive.world import Colour, GoalRegion, ObjectState, WorldState
+
+CONFIG = RunConfig()
+R = CONFIG.object_spec.radius_m
+CONTACT_M = R + PUSHER.width_m / 2  # pusher reference point to the pushed disc's centre at contact
+GOALS = (GoalRegion(Colour.RED, (0.40, 0.30), 0.10), GoalRegion(Colour.BLUE, (0.40, 0.05), 0.10))
+
+
+@pytest.fixture(scope="module")
+def keyframes() -> KeyframeBuilder:
+    return KeyframeBuilder(CONFIG, T_table_base(CONFIG.mounting))
+
+
+def _world(*positions: tuple[float, float]) -> WorldState:
+    return WorldState(tuple(ObjectState(i, Colour.RED, p) for i, p in enumerate(positions)), GOALS)
+
+
+def test_a_disc_pushed_along_plus_y_ends_where_the_pusher_leaves_it(keyframes: KeyframeBuilder) -> None:
+    world = _world((0.45, -0.20))
+    start, end = (0.45, -0.20 - CONTACT_M - 0.02), (0.45, 0.15 - CONTACT_M)
+    after = PushPredictor(CONFIG).predict(world, keyframes.push(0, start, end))
+    x, y = after.object(0).p_table_object
+    assert y == pytest.approx(0.15, abs=0.005)
+    assert x == pytest.approx(0.45, abs=0.001)
+
+
+def test_a_disc_off_the_push_line_does_not_move(keyframes: KeyframeBuilder) -> None:
+    beside = (0.45 + PUSHER.length_m / 2 + R + 0.01, 0.0)  # just clear of the bar's end
+    world = _world((0.45, -0.20), beside)
+    after = PushPredictor(CONFIG).predict(world, keyframes.push(0, (0.45, -0.30), (0.45, 0.10)))
+    assert after.object(1).p_table_object == beside
+    assert after.object(0).p_table_object[1] > 0.10
+
+
+def test_a_disc_at_the_end_of_the_bar_is_swept_along(keyframes: KeyframeBuilder) -> None:
+    """The bar is 0.32 m long: a disc 0.12 m beside the push line moves with the pushed one."""
+    world = _world((0.45, -0.20), (0.57, -0.20))
+    after = PushPredictor(CONFIG).predict(world, keyframes.push(0, (0.45, -0.30), (0.45, 0.10)))
+    assert after.object(1).p_table_object[1] == pytest.approx(0.10 + CONTACT_M, abs=0.01)
+
+
+def test_prediction_is_deterministic_and_a_call_does_not_affect_the_next(keyframes: KeyframeBuilder) -> None:
+    config = config_from_dict({"scenario": {"n_objects": 10}})
+    world = generate_scene(config.scenario, np.random.default_rng(3)).world()
+    obj = world.objects[0]
+    goal = world.goal_for(obj.colour).p_table_centre
+    d = np.subtract(goal, obj.p_table_object) / math.dist(goal, obj.p_table_object)
+    start = tuple(np.asarray(obj.p_table_object) - d * (CONTACT_M + 0.02))
+    end = tuple(np.asarray(goal) - d * CONTACT_M)
+    push = keyframes.push(0, (start[0], start[1]), (end[0], end[1]))
+    predictor = PushPredictor(config)
+    first = predictor.predict(world, push)
+    predictor.predict(first, push)
+    assert predictor.predict(world, push) == first
+    assert first != world
+
+
+def test_a_push_over_the_edge_shows_the_object_off_the_table(keyframes: KeyframeBuilder) -> None:
+    y_edge = CONFIG.table.bounds()[3]
+    world = _world((0.45, y_edge - 0.10))
+    push = keyframes.push(0, (0.45, y_edge - 0.10 - CONTACT_M - 0.02), (0.45, y_edge + 0.05))
+    after = PushPredictor(CONFIG).predict(world, push)
+    assert after.object(0).p_table_object[1] > y_edge
+    assert objects_off_table(after, CONFIG.table) == (0,)
+    assert objects_off_table(world, CONFIG.table) == ()
+
+
+def test_greedy_discards_a_push_that_drives_another_object_off_the_table() -> None:
+    """Pushing red 0 to a goal at the edge shoves red 1 ahead of it, over the edge but inside the goal."""
+    config = config_from_dict({"table": {"size_y_m": 1.0}})  # y edge at 0.5, within easy reach
+    goals = (GoalRegion(Colour.RED, (0.45, 0.46), 0.10), GoalRegion(Colour.BLUE, (0.45, -0.35), 0.10))
+    world = WorldState(
+        (ObjectState(0, Colour.RED, (0.45, 0.0)), ObjectState(1, Colour.RED, (0.45, 0.24))), goals
+    )
+    keyframes = KeyframeBuilder(config, T_table_base(config.mounting))
+    motion = MotionGenerator(UR5Kinematics(), config.robot.limits, config.robot.control_rate_hz)
+    robot = config.robot
+    feasibility = ReachabilityCheck(motion, robot.home_joints_rad, robot.push_posture_joints_rad)
+    planner = GreedyPlanner(keyframes, PushPredictor(config), feasibility, config)
+
+    candidates = planner.candidates(world, np.random.default_rng(0))
+    push_0 = next(c for c in candidates if c.action.kind == "push" and c.action.object_id == 0)
+    assert objects_off_table(push_0.predicted, config.table) == (1,)
+    assert feasibility.ok(push_0.action)  # so only the fall can rule it out
+    # The fallen object sits inside the goal circle, so on the score alone this push would win.
+    assert push_0.predicted_heuristic == 0.0
+    assert all(c.predicted_heuristic > 0.0 for c in candidates if c is not push_0)
+
+    plan = planner.plan(world, np.random.default_rng(0))
+    assert all(c.action != push_0.action for c in plan.candidates)
+    assert plan.chosen.action != push_0.action
+    assert objects_off_table(plan.chosen.predicted, config.table) == ()

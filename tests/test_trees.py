@@ -1,0 +1,363 @@
+"""The YAML tree loader, and the shipped trees ticked end to end against the scripted fakes."""
+
+from __future__ import annotations
+
+from collections.abc import Iterator, Sequence
+from pathlib import Path
+
+import py_trees
+import pytest
+from fakes import (
+    BLUE_GOAL,
+    GOALS,
+    RED_GOAL,
+    MotionScript,
+    ScriptedDriver,
+    ScriptedPerception,
+    ScriptedPlanner,
+    keyframe_builder,
+    make_context,
+    make_driver,
+    plan_of,
+)
+from py_trees.behaviour import Behaviour
+from py_trees.common import Access, Status
+
+from executive.behaviours import WORLD_KEY, Home, Plan, StepBudgetLeft
+from executive.config import RunConfig
+from executive.context import ExecutiveContext
+from executive.planning.actions import Plan as PlanData
+from executive.planning.actions import Planner
+from executive.trees import TreeFileError, known_types, load_tree, render_text, setup_tree, tree_from_dict
+from executive.world import Colour, ObjectState, WorldState
+
+TREES = Path(__file__).resolve().parents[1] / "trees"
+DT_S = 0.05
+CONFIG = RunConfig()
+
+START = (ObjectState(0, Colour.RED, (0.45, -0.15)), ObjectState(1, Colour.BLUE, (0.50, -0.05)))
+AFTER_PUSH = (START[0].moved_to(RED_GOAL.p_table_centre), START[1])
+SORTED = (AFTER_PUSH[0], START[1].moved_to(BLUE_GOAL.p_table_centre))
+PICK_KINDS = ["gripper open", "to pregrasp", "linear down", "gripper close", "linear up", "to preplace",
+              "linear down to place", "gripper open", "linear up from place"]
+
+
+def push_plan() -> PlanData:
+    action = keyframe_builder(CONFIG).push(0, (0.45, -0.20), (0.45, 0.10))
+    return plan_of(action, WorldState(AFTER_PUSH, GOALS), planner="greedy")
+
+
+def pick_plan(object_id: int = 1, start: tuple[float, float] = (0.50, -0.05)) -> PlanData:
+    action = keyframe_builder(CONFIG).pick_place(object_id, start, BLUE_GOAL.p_table_centre)
+    return plan_of(action, WorldState(SORTED, GOALS), planner="pick-only")
+
+
+@pytest.fixture(autouse=True)
+def fresh_blackboard() -> Iterator[None]:
+    py_trees.blackboard.Blackboard.clear()
+    yield
+    py_trees.blackboard.Blackboard.clear()
+
+
+def tick(root: Behaviour) -> Status:
+    root.tick_once()
+    return root.status
+
+
+class Episode:
+    """A shipped tree bound to the fakes, ticked like the episode runner: tick, then advance the driver."""
+
+    def __init__(self, tree_file: str, observations: Sequence[tuple[ObjectState, ...]], plans: list[PlanData],
+                 planner: str, config: RunConfig = CONFIG, *scripts: MotionScript) -> None:
+        self.root = load_tree(TREES / tree_file)
+        self.driver: ScriptedDriver = make_driver(config, *scripts)
+        self.perception = ScriptedPerception(observations)
+        self.planner = ScriptedPlanner(plans, name=planner)
+        planners: dict[str, Planner] = {planner: self.planner}
+        self.context: ExecutiveContext = make_context(config, self.driver, self.perception, planners)
+        setup_tree(self.root, self.context)
+        self.ticks = 0
+
+    def node(self, name: str, parent: str | None = None) -> Behaviour:
+        found = [
+            n for n in self.root.iterate()
+            if n.name == name and (parent is None or (n.parent is not None and n.parent.name == parent))
+        ]
+        assert len(found) == 1, f"{len(found)} nodes named {name!r} under {parent!r}"
+        return found[0]
+
+    def status(self, name: str, parent: str | None = None) -> Status:
+        return self.node(name, parent).status
+
+    def tick(self, n: int = 1) -> Status:
+        for _ in range(n):
+            self.root.tick_once()
+            self.ticks += 1
+            if self.root.status is not Status.RUNNING:
+                break
+            self.driver.advance(DT_S)
+        return self.root.status
+
+    def run(self, max_ticks: int = 200) -> Status:
+        for _ in range(max_ticks):
+            if self.tick() is not Status.RUNNING:
+                return self.root.status
+        raise AssertionError(f"still RUNNING after {max_ticks} ticks")
+
+
+def test_push_pick_tree_runs_a_push_then_a_pick_to_sorted() -> None:
+    ep = Episode("push_pick.yaml", [START, AFTER_PUSH, SORTED], [push_plan(), pick_plan()], "greedy")
+    assert ep.tick() is Status.RUNNING  # tick 1: perceive, plan the push, start the approach
+    assert ep.status("All Sorted?", parent="Sort") is Status.FAILURE
+    assert ep.status("Keep Sorting") is Status.RUNNING
+    assert (ep.status("Perceive"), ep.status("Plan"), ep.status("Is Push?")) == (Status.SUCCESS,) * 3
+    assert ep.status("All Sorted?", parent="Done Or Act") is Status.FAILURE
+    assert ep.status("Approach") is Status.RUNNING
+    assert ep.node("Approach").feedback_message.startswith("step 1/2: approach")
+    assert ep.driver.started_kinds == ["approach"]
+
+    ep.tick(2)  # approach and descend done: the push line starts in the same tick
+    assert (ep.status("Approach"), ep.status("Push")) == (Status.SUCCESS, Status.RUNNING)
+    ep.tick(2)  # push and retract done: home starts
+    assert ep.status("Push Action") is Status.SUCCESS
+    assert ep.status("Execute Or Recover") is Status.SUCCESS
+    assert (ep.status("Pick Action"), ep.status("Recover")) == (Status.INVALID, Status.INVALID)
+    assert ep.status("Home") is Status.RUNNING
+    assert ep.tick() is Status.RUNNING  # tick 6: home reached, one sort step done, loop
+    assert ep.status("Sort Step") is Status.SUCCESS
+    assert ep.status("Keep Sorting") is Status.RUNNING
+    assert ep.perception.calls == 1 and len(ep.context.log.actions) == 1
+
+    ep.tick()  # tick 7: a fresh perception, the pick plan, the pick starts
+    assert ep.perception.calls == 2
+    assert ep.status("Is Push?") is Status.FAILURE and ep.status("Push Action") is Status.FAILURE
+    assert ep.status("Approach") is Status.INVALID  # reset by the sequence's re-entry, never cancelled
+    assert ep.status("Is Pick?") is Status.SUCCESS
+    assert ep.status("Pick And Place") is Status.RUNNING
+    ep.tick(len(PICK_KINDS))  # every pick step, then home starts
+    assert ep.status("Pick And Place") is Status.SUCCESS and ep.status("Home") is Status.RUNNING
+    assert ep.tick(2) is Status.RUNNING  # home; then the third perception finds everything sorted
+    assert ep.perception.calls == 3
+    assert ep.status("All Sorted?", parent="Done Or Act") is Status.SUCCESS
+    assert ep.status("Act") is Status.INVALID
+    assert ep.tick() is Status.SUCCESS  # the root's own check ends the episode
+    assert ep.ticks == 19
+
+    assert ep.driver.started_kinds == [
+        "approach", "descend", "push", "retract", "home", *PICK_KINDS, "home"
+    ]
+    assert ep.driver.cancel_count == 0
+    log = ep.context.log
+    assert [(a.kind, a.object_id) for a in log.actions] == [("push", 0), ("pick", 1)]
+    assert log.actions[0].achieved_heuristic == pytest.approx(WorldState(AFTER_PUSH, GOALS).heuristic())
+    assert log.actions[1].achieved_heuristic == 0.0
+    assert [kind for kind, _ in log.actions[0].motions] == ["approach", "descend", "push", "retract", "home"]
+    assert log.failures == []
+    assert [w.objects for w in ep.planner.worlds] == [START, AFTER_PUSH]
+
+
+def test_spent_budget_fails_the_root() -> None:
+    never_sorted = [START]
+    ep = Episode("push_pick.yaml", never_sorted, [push_plan()] * 3, "greedy", RunConfig(max_actions=1))
+    assert ep.run() is Status.FAILURE
+    assert ep.ticks == 7  # one push (5 motions + home reached), then the budget check fails
+    assert ep.status("Step Budget Left?") is Status.FAILURE
+    assert ep.node("Step Budget Left?").feedback_message == "budget spent: 1 of 1 actions used"
+    assert ep.status("Keep Sorting") is Status.FAILURE
+    assert ep.perception.calls == 1 and len(ep.context.log.actions) == 1
+    assert ep.context.log.failures == []
+
+
+def test_failed_action_is_logged_and_recovered_then_the_loop_continues() -> None:
+    fail_descend = MotionScript("fail", advances=1, error="protective stop")
+    ep = Episode("push_pick.yaml", [START, AFTER_PUSH, SORTED], [push_plan(), pick_plan()], "greedy", CONFIG,
+                 MotionScript(), fail_descend)
+    ep.tick(2)  # approach done, the descent stops part way
+    assert ep.tick() is Status.RUNNING
+    assert ep.status("Approach") is Status.FAILURE
+    assert (ep.status("Push Action"), ep.status("Pick Action")) == (Status.FAILURE, Status.FAILURE)
+    assert ep.status("Lift Clear") is Status.RUNNING
+    assert ep.driver.started_kinds[-1] == "lift"
+    reason = "step 2/2: descend failed: protective stop"
+    [(t_s, node, message)] = ep.context.log.failures
+    assert t_s == pytest.approx(ep.driver.t_s - DT_S) and (node, message) == ("Approach", reason)
+    assert ep.context.log.actions[0].failure == f"Approach: {reason}"
+    ep.tick(2)  # lifted, home
+    assert ep.status("Execute Or Recover") is Status.SUCCESS and ep.status("Sort Step") is Status.SUCCESS
+    assert ep.run() is Status.SUCCESS
+    assert ep.driver.started_kinds == ["approach", "descend", "lift", "home", *PICK_KINDS, "home"]
+    assert ep.perception.calls == 3
+    assert [a.failure for a in ep.context.log.actions] == [f"Approach: {reason}", None]
+
+
+def test_pick_tree_sorts_with_picks_only() -> None:
+    one_left = (SORTED[0], START[1])
+    first = pick_plan(0, START[0].p_table_object)
+    ep = Episode("pick.yaml", [START, one_left, SORTED], [first, pick_plan()], "pick-only")
+    names = {n.name for n in ep.root.iterate()}
+    assert not names & {"Is Push?", "Approach", "Push", "Retract", "Push Action"}
+    assert ep.tick() is Status.RUNNING
+    assert ep.status("Pick And Place") is Status.RUNNING
+    assert ep.run() is Status.SUCCESS
+    # the gripper was left open by the first pick: the second skips opening it
+    assert ep.driver.started_kinds == [*PICK_KINDS, "home", *PICK_KINDS[1:], "home"]
+    assert ep.ticks == (len(PICK_KINDS) + 2) + (len(PICK_KINDS) - 1 + 2) + 2
+    assert [(a.kind, a.object_id) for a in ep.context.log.actions] == [("pick", 0), ("pick", 1)]
+
+
+def test_pick_tree_budget() -> None:
+    ep = Episode("pick.yaml", [START], [pick_plan()] * 3, "pick-only", RunConfig(max_actions=1))
+    assert ep.run() is Status.FAILURE
+    assert ep.status("Step Budget Left?") is Status.FAILURE
+
+
+def test_a_higher_priority_branch_preempts_and_cancels_the_motion() -> None:
+    root = tree_from_dict({"root": {"type": "Fallback", "memory": False, "children": ["AllSorted", "Home"]}})
+    driver = make_driver(CONFIG, MotionScript("hang"))
+    driver.q_rad = driver.q_rad + 0.3  # away from home
+    setup_tree(root, make_context(CONFIG, driver))
+    for _ in range(2):
+        root.tick_once()
+        driver.advance(DT_S)
+    assert root.status is Status.RUNNING and driver.cancel_count == 0
+    writer = py_trees.blackboard.Client(name="test")
+    writer.register_key(key=WORLD_KEY, access=Access.WRITE)
+    writer.set(WORLD_KEY, WorldState(SORTED, GOALS))
+    assert tick(root) is Status.SUCCESS
+    assert root.children[1].status is Status.INVALID
+    assert driver.cancel_count == 1 and driver.cancelled_while_running == 1
+
+
+# --- shipped trees -----------------------------------------------------------------------------------
+
+
+@pytest.mark.parametrize(("tree_file", "planner"), [("push_pick.yaml", "greedy"), ("pick.yaml", "pick-only")])
+def test_shipped_trees_load_and_render_without_a_robot(tree_file: str, planner: str) -> None:
+    root = load_tree(TREES / tree_file)
+    text = render_text(root)
+    for name in ("Sort", "Keep Sorting", "Sort Step", "Step Budget Left?", "Perceive", "Done Or Act", "Act",
+                 "Plan", "Execute Or Recover", "Is Pick?", "Pick And Place", "Recover", "Lift Clear", "Home"):
+        assert name in text
+    assert text.index("Perceive") < text.index("Plan") < text.index("Lift Clear") < text.rindex("Home")
+    plans = [n for n in root.iterate() if isinstance(n, Plan)]
+    assert [p.planner_name for p in plans] == [planner]
+    composites = (py_trees.composites.Sequence, py_trees.composites.Selector)
+    memory = {n.name: n.memory for n in root.iterate() if isinstance(n, composites)}
+    assert memory.pop("Sort") is False  # the root re-checks "All Sorted?" every tick
+    assert all(memory.values())
+    assert isinstance(root.children[1], py_trees.decorators.SuccessIsRunning)
+    with pytest.raises(RuntimeError, match="before setup"):
+        next(n for n in root.iterate() if isinstance(n, Home)).tick_once()
+
+
+def test_render_shows_statuses_after_ticking() -> None:
+    ep = Episode("push_pick.yaml", [START], [push_plan()], "greedy")
+    ep.tick()
+    assert "Approach [*]" in render_text(ep.root, show_status=True)
+
+
+# --- loader errors -----------------------------------------------------------------------------------
+
+
+def _error(data: object) -> str:
+    with pytest.raises(TreeFileError) as err:
+        tree_from_dict(data, source="t.yaml")
+    message = str(err.value)
+    assert "\n" not in message
+    return message
+
+
+def test_unknown_type_lists_the_known_ones() -> None:
+    message = _error({"root": {"type": "Sequence", "children": ["Perceive", "Dance"]}})
+    assert message.startswith("t.yaml: root.children[1]: unknown type 'Dance'; known: ")
+    assert message.endswith(", ".join(known_types()))
+    assert {"Perceive", "PickAndPlace", "Fallback", "SuccessIsRunning", "Retry"} <= set(known_types())
+
+
+def test_error_names_the_nested_node_path() -> None:
+    data = {"root": {"type": "Fallback", "children": [
+        "AllSorted",
+        {"type": "SuccessIsRunning", "child": {"type": "Sequence", "children": ["Perceive", "Home", "Nap"]}},
+    ]}}
+    assert _error(data).startswith("t.yaml: root.children[1].child.children[2]: unknown type 'Nap'")
+
+
+@pytest.mark.parametrize(
+    ("node", "expected"),
+    [
+        ({"type": "Plan", "params": {"planner": "random"}},
+         "t.yaml: root.params.planner: 'random' is not one of greedy, pick-only"),
+        ({"type": "StepBudgetLeft", "params": {"max_actions": "ten"}},
+         "t.yaml: root.params.max_actions: expected int, got str"),
+        ({"type": "StepBudgetLeft", "params": {"max_actions": True}},
+         "t.yaml: root.params.max_actions: expected int, got bool"),
+        ({"type": "StepBudgetLeft", "params": {"max_actions": 0}},
+         "t.yaml: root.params.max_actions: must be > 0, got 0"),
+        ({"type": "Home", "params": {"speed": 1.0}},
+         "t.yaml: root.params: unknown param 'speed' (known: timeout_factor)"),
+        ({"type": "Home", "params": {"timeout_factor": 0.5}},
+         "t.yaml: root: Home: timeout_factor must be >= 1, got 0.5"),
+        ({"type": "Perceive", "params": {"x": 1}}, "t.yaml: root.params: unknown param 'x' (known: none)"),
+        ({"type": "IsAction"}, "t.yaml: root.params: missing required param 'kind'"),
+        ({"type": "IsAction", "params": ["push"]}, "t.yaml: root.params: must be a mapping, got list"),
+        ({"type": "Retry", "child": "Home"}, "t.yaml: root.params: missing required param 'num_failures'"),
+    ],
+)
+def test_bad_params(node: dict[str, object], expected: str) -> None:
+    assert _error({"root": node}) == expected
+
+
+@pytest.mark.parametrize(
+    ("node", "expected"),
+    [
+        ({"type": "Sequence", "name": "Empty"},
+         "t.yaml: root.children: Sequence needs a non-empty list of children"),
+        ({"type": "Fallback", "children": []},
+         "t.yaml: root.children: Fallback needs a non-empty list of children"),
+        ({"type": "Sequence", "memory": "yes", "children": ["Home"]},
+         "t.yaml: root.memory: expected true or false, got 'yes'"),
+        ({"type": "Inverter"}, "t.yaml: root: Inverter needs a 'child'"),
+        ({"type": "Inverter", "children": ["Home"]},
+         "t.yaml: root: unknown key 'children' for Inverter (allowed: child, name, params, type)"),
+        ({"type": "Home", "child": "Home"},
+         "t.yaml: root: unknown key 'child' for Home (allowed: name, params, type)"),
+        ({"name": "Nameless"}, "t.yaml: root: missing 'type'"),
+        ({"type": "Home", "name": ""}, "t.yaml: root: 'name' must be a non-empty string"),
+        (42, "t.yaml: root: a node must be a type name or a mapping, got int"),
+    ],
+)
+def test_bad_structure(node: object, expected: str) -> None:
+    assert _error({"root": node}) == expected
+
+
+def test_bad_top_level() -> None:
+    assert _error(["root"]) == "t.yaml: the top level must be a mapping with a 'root'"
+    assert _error({"name": "x"}) == "t.yaml: missing 'root'"
+    assert _error({"root": "Home", "trees": []}).startswith("t.yaml: unknown top-level key 'trees'")
+
+
+def test_bad_yaml_and_missing_file(tmp_path: Path) -> None:
+    path = tmp_path / "broken.yaml"
+    path.write_text("root:\n  type: Sequence\n  children: [Perceive, Home\n")
+    with pytest.raises(TreeFileError) as err:
+        load_tree(path)
+    assert str(err.value).startswith(f"{path}: not valid YAML at line 4, column 1: ")
+    with pytest.raises(TreeFileError, match="no such tree file"):
+        load_tree(tmp_path / "missing.yaml")
+
+
+def test_names_params_and_decorators_are_applied() -> None:
+    children = [
+        {"type": "StepBudgetLeft", "name": "Budget", "params": {"max_actions": 3}},
+        {"type": "Home", "params": {"timeout_factor": 2}},
+    ]
+    retry = {"type": "Retry", "name": "Twice", "params": {"num_failures": 2}, "child": {
+        "type": "Sequence", "children": children}}
+    root = tree_from_dict({"root": retry})
+    assert isinstance(root, py_trees.decorators.Retry) and root.name == "Twice" and root.num_failures == 2
+    sequence = root.children[0]
+    assert isinstance(sequence, py_trees.composites.Sequence)
+    assert sequence.name == "Sequence" and sequence.memory
+    budget, home = sequence.children
+    assert isinstance(budget, StepBudgetLeft) and budget.name == "Budget" and budget.max_actions == 3
+    assert isinstance(home, Home) and home.name == "Home" and home.timeout_factor == 2.0

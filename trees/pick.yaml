@@ -1,0 +1,46 @@
+name: pick
+description: >
+  The Pick&Place baseline: the same loop as push_pick.yaml with the pick-only planner and no push branch.
+root:
+  type: Fallback
+  name: Sort
+  memory: false                  # re-check "All Sorted?" every tick: SUCCESS ends the episode
+  children:
+    - AllSorted
+    - type: SuccessIsRunning
+      name: Keep Sorting
+      child:
+        type: Sequence
+        name: Sort Step
+        memory: true
+        children:
+          - StepBudgetLeft
+          - Perceive
+          - type: Fallback
+            name: Done Or Act
+            memory: true
+            children:
+              - AllSorted
+              - type: Sequence
+                name: Act
+                memory: true
+                children:
+                  - type: Plan
+                    params: {planner: pick-only}
+                  - type: Fallback
+                    name: Execute Or Recover
+                    memory: true
+                    children:
+                      - type: Sequence
+                        name: Pick Action
+                        memory: true
+                        children:
+                          - type: IsAction
+                            params: {kind: pick}
+                          - PickAndPlace
+                      - type: Sequence
+                        name: Recover
+                        memory: true
+                        children:
+                          - LiftClear
+                  - Home
