@@ -35,6 +35,7 @@ from executive.behaviours import (
     Home,
     IsAction,
     LiftClear,
+    MarkActionFailed,
     Perceive,
     PickAndPlace,
     Plan,
@@ -107,6 +108,9 @@ BEHAVIOURS: dict[str, BehaviourType] = {
     "PickAndPlace": BehaviourType(PickAndPlace, "overhead pick, carry, place, release", _TIMEOUT),
     "Home": BehaviourType(Home, "joint move to the home posture", _TIMEOUT),
     "LiftClear": BehaviourType(LiftClear, "recovery: lift straight up unless already clear", _TIMEOUT),
+    "MarkActionFailed": BehaviourType(
+        MarkActionFailed, "recovery: exclude the failed action from planning until an action succeeds"
+    ),
 }
 
 COMPOSITES: dict[str, type[py_trees.composites.Sequence] | type[py_trees.composites.Selector]] = {

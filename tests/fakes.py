@@ -25,7 +25,7 @@ from executive.motion.generator import MotionGenerator
 from executive.motion.kinematics import UR5Kinematics
 from executive.motion.trajectory import JointTrajectory, JointVector
 from executive.perception.protocol import PerceptionError
-from executive.planning.actions import Action, Plan, Planner, PlanningError, ScoredAction
+from executive.planning.actions import Action, ActionKey, Plan, Planner, PlanningError, ScoredAction
 from executive.planning.keyframes import KeyframeBuilder
 from executive.report import EpisodeLog
 from executive.scenario import T_table_base
@@ -181,12 +181,16 @@ class ScriptedPlanner:
         self.name = name
         self.plans = list(plans)
         self.worlds: list[WorldState] = []
+        self.excluded: list[frozenset[ActionKey]] = []
 
-    def plan(self, world: WorldState, rng: np.random.Generator) -> Plan:
+    def plan(
+        self, world: WorldState, rng: np.random.Generator, excluded: frozenset[ActionKey] = frozenset()
+    ) -> Plan:
         if len(self.worlds) >= len(self.plans):
             raise PlanningError(f"script exhausted after {len(self.plans)} plans")
         entry = self.plans[len(self.worlds)]
         self.worlds.append(world)
+        self.excluded.append(excluded)
         if isinstance(entry, PlanningError):
             raise entry
         return entry

@@ -190,6 +190,24 @@ def test_failed_action_is_logged_and_recovered_then_the_loop_continues() -> None
     assert [a.failure for a in ep.context.log.actions] == [f"Approach: {reason}", None]
 
 
+def test_failed_action_is_excluded_from_planning_until_an_action_succeeds() -> None:
+    fail_descend = MotionScript("fail", advances=1, error="protective stop")
+    blue_sorted = (START[0], SORTED[1])
+    plans = [push_plan(), pick_plan(), pick_plan(0, START[0].p_table_object)]
+    ep = Episode("push_pick.yaml", [START, START, blue_sorted, SORTED], plans, "greedy", CONFIG,
+                 MotionScript(), fail_descend)
+    ep.tick(3)  # approach done, the descent fails, Recover starts
+    assert ep.status("Mark Action Failed") is Status.SUCCESS
+    message = ep.node("Mark Action Failed").feedback_message
+    assert message == "excluded push of object 0 until an action succeeds"
+    assert ep.run() is Status.SUCCESS
+    # The failed push is withheld from the next plan; the pick's success clears the exclusion.
+    assert ep.planner.excluded == [frozenset(), frozenset({("push", 0)}), frozenset()]
+    assert [(a.kind, a.object_id, a.failure is None) for a in ep.context.log.actions] == [
+        ("push", 0, False), ("pick", 1, True), ("pick", 0, True)
+    ]
+
+
 def test_pick_tree_sorts_with_picks_only() -> None:
     one_left = (SORTED[0], START[1])
     first = pick_plan(0, START[0].p_table_object)

@@ -42,5 +42,6 @@ root:
                         name: Recover
                         memory: true
                         children:
+                          - MarkActionFailed
                           - LiftClear
                   - Home

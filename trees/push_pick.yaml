@@ -54,5 +54,6 @@ root:
                         name: Recover
                         memory: true
                         children:
+                          - MarkActionFailed
                           - LiftClear
                   - Home

@@ -4,7 +4,7 @@ Every behaviour is built without I/O (so trees render without a robot) and bound
 :class:`~executive.context.ExecutiveContext` in ``setup(context=...)``.
 """
 
-from executive.behaviours.base import OBJECTS_KEY, PLAN_KEY, WORLD_KEY, ContextBehaviour
+from executive.behaviours.base import EXCLUDED_KEY, OBJECTS_KEY, PLAN_KEY, WORLD_KEY, ContextBehaviour
 from executive.behaviours.conditions import AllSorted, IsAction, StepBudgetLeft
 from executive.behaviours.motion import (
     TIMEOUT_FACTOR,
@@ -23,9 +23,10 @@ from executive.behaviours.motion import (
 )
 from executive.behaviours.perceive import Perceive
 from executive.behaviours.pick_place import PickAndPlace
-from executive.behaviours.plan import PLANNER_NAMES, Plan
+from executive.behaviours.plan import PLANNER_NAMES, MarkActionFailed, Plan
 
 __all__ = [
+    "EXCLUDED_KEY",
     "OBJECTS_KEY",
     "PLANNER_NAMES",
     "PLAN_KEY",
@@ -39,6 +40,7 @@ __all__ = [
     "Home",
     "IsAction",
     "LiftClear",
+    "MarkActionFailed",
     "MotionBehaviour",
     "Perceive",
     "PickAndPlace",

@@ -89,6 +89,14 @@ class Plan:
     planning_time_s: float  # wall time spent choosing, reported beside robot time
 
 
+ActionKey = tuple[str, int]
+"""(kind, object_id): how the tree names an action it has given up on, e.g. ("pick", 3)."""
+
+
+def action_key(action: Action) -> ActionKey:
+    return (action.kind, action.object_id)
+
+
 class PlanningError(RuntimeError):
     """No action can be proposed (nothing left to do, or every candidate is impossible)."""
 
@@ -96,6 +104,12 @@ class PlanningError(RuntimeError):
 class Planner(Protocol):
     name: str
 
-    def plan(self, world: WorldState, rng: np.random.Generator) -> Plan:
-        """Choose the next action for ``world``; ``rng`` is the episode's one generator."""
+    def plan(
+        self, world: WorldState, rng: np.random.Generator, excluded: frozenset[ActionKey] = frozenset()
+    ) -> Plan:
+        """Choose the next action for ``world``; ``rng`` is the episode's one generator.
+
+        ``excluded`` names actions that failed in execution since the last success; the planner must
+        not propose them again (it falls back to the next-best candidate).
+        """
         ...
