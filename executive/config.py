@@ -139,8 +139,15 @@ class RobotConfig(_Strict):
     approach_height_m: float = Field(0.20, gt=0, description="tool0 above the table before descending")
     retract_lift_m: float = Field(0.10, gt=0)
     grasp_height_m: float = Field(0.08, gt=0, description="finger pads above the table when grasping")
-    pregrasp_lift_m: float = Field(0.10, gt=0)
+    pregrasp_lift_m: float = Field(
+        0.145, gt=0, description="pregrasp/preplace above grasp/place; the carried object rises this much"
+    )
     place_padding_m: float = Field(0.04, ge=0)
+
+
+# A carried object rises by exactly the pregrasp lift. With the reference's 0.10 m its bottom passes 1.5 cm
+# below the tops of 0.115 m objects and knocks over any it is carried across (seen in PyBullet).
+CARRY_CLEARANCE_M = 0.02
 
 
 class RunConfig(_Strict):
@@ -160,11 +167,24 @@ class RunConfig(_Strict):
     scenario: ScenarioConfig = ScenarioConfig()
     robot: RobotConfig = RobotConfig()
 
+    @model_validator(mode="after")
+    def _carry_clears_the_objects(self) -> RunConfig:
+        lift = self.robot.pregrasp_lift_m
+        needed = self.object_spec.height_m + CARRY_CLEARANCE_M
+        if lift < needed:
+            raise ValueError(
+                f"robot.pregrasp_lift_m: {lift} m lifts a carried object into the others; needs >= "
+                f"{needed:.3f} m (object_spec.height_m + {CARRY_CLEARANCE_M})"
+            )
+        return self
+
 
 def _format_error(err: ValidationError) -> str:
     first = err.errors()[0]
-    where = ".".join(str(p) for p in first["loc"]) or "<root>"
     msg = first["msg"]
+    if not first["loc"] and msg.startswith("Value error, "):
+        return msg.removeprefix("Value error, ")  # a cross-field check names its own fields
+    where = ".".join(str(p) for p in first["loc"]) or "<root>"
     if first["type"] == "extra_forbidden":
         msg = "unknown key"
     return f"{where}: {msg}"

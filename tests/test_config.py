@@ -40,6 +40,13 @@ def test_invalid_values_name_the_field(data: dict[str, object], message: str) ->
     assert str(err.value).startswith(message)
 
 
+def test_a_carry_lift_lower_than_the_objects_is_rejected() -> None:
+    with pytest.raises(ConfigError) as err:
+        config_from_dict({"robot": {"pregrasp_lift_m": 0.10}})
+    assert str(err.value).startswith("robot.pregrasp_lift_m: 0.1 m lifts a carried object into the others")
+    assert config_from_dict({"robot": {"pregrasp_lift_m": 0.2}}).robot.pregrasp_lift_m == 0.2
+
+
 def test_yaml_file_and_overrides(tmp_path: Path) -> None:
     path = tmp_path / "run.yaml"
     path.write_text("seed: 3\nscenario:\n  n_objects: 7\n")

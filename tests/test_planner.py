@@ -14,14 +14,11 @@ from executive.motion.kinematics import UR5Kinematics
 from executive.planning.actions import PickPlaceAction, Plan, PlanningError, PushAction
 from executive.planning.factory import make_planners
 from executive.planning.feasibility import ReachabilityCheck
-from executive.planning.greedy import (
-    PLACE_TIERS,
-    REFERENCE_PLACE_TIERS,
-    GreedyPlanner,
-    sample_place_spot,
-)
+from executive.planning.grasp import FINGERS, FingerClearance
+from executive.planning.greedy import GreedyPlanner, push_line
 from executive.planning.keyframes import PUSHER, KeyframeBuilder
 from executive.planning.pick_only import PickOnlyPlanner
+from executive.planning.placement import PLACE_TIERS, REFERENCE_PLACE_TIERS, sample_place_spot
 from executive.planning.predict import PushPredictor
 from executive.scenario import T_table_base
 from executive.world import Colour, GoalRegion, ObjectState, WorldState
@@ -32,6 +29,7 @@ T_TABLE_BASE = T_table_base(CONFIG.mounting)
 HOME = np.asarray(CONFIG.robot.home_joints_rad)
 RED_GOAL = GoalRegion(Colour.RED, (0.45, 0.30), 0.10)
 BLUE_GOAL = GoalRegion(Colour.BLUE, (0.25, 0.45), 0.10)
+CLEARANCE = FingerClearance(KeyframeBuilder(CONFIG, T_TABLE_BASE), R)
 
 
 @pytest.fixture(scope="module")
@@ -97,13 +95,15 @@ def test_pick_keyframes_are_overhead_at_grasp_height(motion: MotionGenerator) ->
     z_grasp = robot.grasp_height_m + robot.gripper.tcp_offset_m
     for pose, xy, z in (
         (pick.grasp, (0.50, -0.10), z_grasp),
-        (pick.pregrasp, (0.50, -0.10), z_grasp + robot.pregrasp_lift_m),
+        (pick.pregrasp, (0.50, -0.10), z_grasp + kb.pick_lift_m),
         (pick.place, (0.40, 0.30), z_grasp),
-        (pick.preplace, (0.40, 0.30), z_grasp + robot.pregrasp_lift_m),
+        (pick.preplace, (0.40, 0.30), z_grasp + kb.pick_lift_m),
     ):
         T = _T_table(pose.matrix())
         assert T[:3, 3] == pytest.approx([xy[0], xy[1], z])
         assert T[:3, 2] == pytest.approx([0.0, 0.0, -1.0], abs=1e-9)
+    # Lifted by pick_lift_m, the carried object's bottom passes above the other objects' tops.
+    assert kb.pick_lift_m == robot.pregrasp_lift_m >= CONFIG.object_spec.height_m + 0.02
 
 
 def test_grasp_yaw_at_the_home_position_is_the_home_orientation(motion: MotionGenerator) -> None:
@@ -120,6 +120,19 @@ def test_grasp_yaw_at_the_home_position_is_the_home_orientation(motion: MotionGe
     yaw = math.atan2(far[1, 0], far[0, 0])
     home_yaw = math.atan2(T_base_home[1, 0], T_base_home[0, 0])
     assert yaw - radial_angle == pytest.approx(home_yaw - home_angle, abs=2e-3)
+
+
+def test_push_start_keeps_the_open_fingers_off_a_neighbour() -> None:
+    """Seen in PyBullet: the bar model cleared a disc that the open fingers (along the push) landed on."""
+    kb = KeyframeBuilder(CONFIG, T_TABLE_BASE)
+    first_start_y = -0.10 - (R + PUSHER.width_m / 2) - 0.02  # contact plus PUSH_START_CLEARANCE_M
+    neighbour = (0.45 + 0.12, first_start_y - 0.088)  # 0.055 m beyond the bar's face, near its outer end
+    world = _world((Colour.RED, (0.45, -0.10)), (Colour.BLUE, neighbour))
+    line = push_line(world, 0, CONFIG, kb)
+    assert line is not None
+    (sx, sy), (ex, ey) = line
+    assert sx == pytest.approx(0.45) and ex == pytest.approx(0.45) and ey > sy  # straight at the goal
+    assert abs(neighbour[1] - sy) >= FINGERS.outer_m + R
 
 
 # --- feasibility ------------------------------------------------------------------------------------
@@ -204,32 +217,67 @@ def test_the_reference_rule_pads_and_falls_back_when_the_goal_is_crowded() -> No
     crowded = _world(
         (Colour.RED, (0.50, -0.20)), (Colour.RED, (cx - 0.045, cy)), (Colour.RED, (cx + 0.045, cy)),
     )
+    tiers = REFERENCE_PLACE_TIERS
     for seed in range(5):
-        spot = sample_place_spot(roomy, 0, CONFIG, np.random.default_rng(seed), REFERENCE_PLACE_TIERS)
-        assert spot is not None
+        found = sample_place_spot(roomy, 0, CONFIG, np.random.default_rng(seed), CLEARANCE, tiers)
+        assert found is not None
+        spot = found.p_table
         assert math.dist(spot, RED_GOAL.p_table_centre) <= RED_GOAL.radius_m - padding
         assert math.dist(spot, roomy.object(1).p_table_object) >= 2 * R + padding
-        spot = sample_place_spot(crowded, 0, CONFIG, np.random.default_rng(seed), REFERENCE_PLACE_TIERS)
-        assert spot is not None and RED_GOAL.contains(spot)
+        found = sample_place_spot(crowded, 0, CONFIG, np.random.default_rng(seed), CLEARANCE, tiers)
+        assert found is not None and RED_GOAL.contains(found.p_table)
+        spot = found.p_table
         assert math.dist(spot, RED_GOAL.p_table_centre) > RED_GOAL.radius_m - padding
         assert min(math.dist(spot, o.p_table_object) for o in crowded.objects[1:]) >= 2 * R + 0.02
 
 
 @pytest.mark.parametrize("seed", range(4))
-def test_packed_placement_fits_seven_objects_in_one_goal(seed: int) -> None:
-    """Randomly placed discs fill a 0.1 m goal after about four; ten-object scenes need up to seven."""
+def test_packed_placement_fits_six_objects_in_one_goal(seed: int) -> None:
+    """Randomly placed discs fill a 0.1 m goal after about four; balanced ten-object scenes need five
+    (pushes may add one of the other colour). Each spot also leaves room for the open fingers."""
     rng = np.random.default_rng(seed)
     world = _world((Colour.RED, (0.50, -0.20)))
     placed: list[tuple[float, float]] = []
-    while (spot := sample_place_spot(world, 0, CONFIG, rng)) is not None and len(placed) < 12:
-        placed.append(spot)
+    while (found := sample_place_spot(world, 0, CONFIG, rng, CLEARANCE)) is not None and len(placed) < 12:
+        placed.append(found.p_table)
         world = world.with_objects(
-            (*world.objects, ObjectState(len(world.objects), Colour.RED, spot))
+            (*world.objects, ObjectState(len(world.objects), Colour.RED, found.p_table))
         )
-    assert len(placed) >= 7
+    assert len(placed) >= 6
     assert all(RED_GOAL.contains(p) for p in placed)
     for i, p in enumerate(placed):
         assert all(math.dist(p, q) >= 2 * R for q in placed[i + 1:])
+
+
+def test_greedy_skips_excluded_actions_and_takes_the_next_best(planners: dict[str, object]) -> None:
+    greedy = planners["greedy"]
+    assert isinstance(greedy, GreedyPlanner)
+    world = _world((Colour.RED, (0.41, -0.10)), (Colour.RED, (0.49, -0.10)))
+    rng = np.random.default_rng(0)
+    plan = greedy.plan(world, rng, frozenset({("push", 0)}))
+    assert (plan.chosen.action.kind, plan.chosen.action.object_id) == ("push", 1)
+    assert ("push", 0) not in {(c.action.kind, c.action.object_id) for c in plan.candidates}
+    plan = greedy.plan(world, rng, frozenset({("push", 0), ("push", 1)}))
+    assert plan.chosen.action.kind == "pick" and len(plan.candidates) == 2
+    best = min(plan.candidates, key=lambda c: c.predicted_heuristic)
+    assert plan.chosen.predicted_heuristic == best.predicted_heuristic
+    everything = frozenset({("push", 0), ("push", 1), ("pick", 0), ("pick", 1)})
+    with pytest.raises(PlanningError, match=r"no feasible action .*excluded after failures"):
+        greedy.plan(world, rng, everything)
+
+
+def test_pick_only_never_picks_an_excluded_object(planners: dict[str, object]) -> None:
+    pick_only = planners["pick-only"]
+    assert isinstance(pick_only, PickOnlyPlanner)
+    world = _world(
+        (Colour.RED, (0.50, -0.20)), (Colour.BLUE, (0.35, -0.10)), (Colour.RED, (0.40, -0.40)),
+    )
+    excluded = frozenset({("pick", 0), ("pick", 2), ("push", 1)})  # a push key does not exclude a pick
+    chosen = {pick_only.plan(world, np.random.default_rng(seed), excluded).chosen.action.object_id
+              for seed in range(8)}
+    assert chosen == {1}
+    with pytest.raises(PlanningError, match="excluded"):
+        pick_only.plan(world, np.random.default_rng(0), excluded | {("pick", 1)})
 
 
 def test_greedy_raises_when_everything_is_sorted(planners: dict[str, object]) -> None:

@@ -9,6 +9,7 @@ from executive.geometry import Matrix4
 from executive.motion.generator import MotionGenerator
 from executive.planning.actions import Planner
 from executive.planning.feasibility import ReachabilityCheck
+from executive.planning.grasp import FingerClearance
 from executive.planning.greedy import GreedyPlanner
 from executive.planning.keyframes import KeyframeBuilder
 from executive.planning.pick_only import PickOnlyPlanner
@@ -27,7 +28,8 @@ def make_planners(config: RunConfig, T_table_base: Matrix4, motion: MotionGenera
         p_base_tool_home=(float(p_home[0]), float(p_home[1]), float(p_home[2])),
     )
     feasibility = ReachabilityCheck(motion, home, config.robot.push_posture_joints_rad)
+    clearance = FingerClearance(keyframes, config.object_spec.radius_m)
     return {
-        "greedy": GreedyPlanner(keyframes, PushPredictor(config), feasibility, config),
-        "pick-only": PickOnlyPlanner(keyframes, feasibility, config),
+        "greedy": GreedyPlanner(keyframes, PushPredictor(config), feasibility, config, clearance=clearance),
+        "pick-only": PickOnlyPlanner(keyframes, feasibility, config, clearance=clearance),
     }

@@ -4,7 +4,9 @@ Every candidate's outcome is predicted (pymunk for pushes, exact for pick-and-pl
 ``WorldState.heuristic()`` (sum of distances to the own goal region), and the lowest feasible one wins.
 Candidates that drop an object off the table or are unreachable are discarded; ``Plan.candidates``
 holds the survivors. When even the best survivor does not lower the heuristic, planning fails rather
-than shuffle objects around (a goal too full for the last object).
+than shuffle objects around (a goal too full for the last object). Actions named in ``excluded``
+(they failed in execution) are not even generated, so the next-best one is chosen instead. A pick
+is offered only with finger-clear grasp and place yaws (see :mod:`executive.planning.placement`).
 
 Tie-breaking is deterministic: scores within ``SCORE_TIE_TOLERANCE_M`` of the best count as equal;
 among those a pick-and-place beats a push (its outcome is certain, the push's only predicted), then
@@ -14,19 +16,19 @@ the lower object id wins.
 from __future__ import annotations
 
 import logging
-import math
 import time
-from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import NDArray
 
 from executive.config import RunConfig
-from executive.planning.actions import Action, Plan, PlanningError, PushAction, ScoredAction
+from executive.planning.actions import Action, ActionKey, Plan, PlanningError, PushAction, ScoredAction
 from executive.planning.feasibility import FeasibilityCheck
+from executive.planning.grasp import FINGERS, FingerClearance
 from executive.planning.keyframes import KeyframeBuilder
+from executive.planning.placement import PLACE_TIERS, PlaceTier, pick_place_candidate
 from executive.planning.predict import PushPredictor, objects_off_table
-from executive.world import GoalRegion, WorldState
+from executive.world import WorldState
 
 log = logging.getLogger(__name__)
 
@@ -36,94 +38,14 @@ MIN_IMPROVEMENT_M = 1e-6
 
 # Push start: the bar's near face this far behind the pushed object, then stepped back (the paper's
 # search "in the reverse direction of the push") until the bar, grown by PUSH_START_GROWTH, overlaps
-# no object, so the arm does not come down on one.
+# no object (nor the open fingers, which reach past the bar along the push), so the arm does not
+# come down on one.
 PUSH_START_CLEARANCE_M = 0.02
 PUSH_START_GROWTH = 1.25
 PUSH_BACKOFF_STEP_M = 0.01
 PUSH_MAX_BACKOFF_M = 0.40  # 0.25 m left a quarter of pushes in 10-object scenes without a start
 
-# Place spots, tier by tier until one gives a spot. The reference rule (uniform in the goal disc shrunk
-# by robot.place_padding_m, at least 2r + padding from every other object) fits only two objects in an
-# empty goal (a 0.06 m disc, 0.106 m apart), and randomly placed discs fill a 0.1 m goal after about
-# four. Ten-object scenes often need six or seven of one colour in a goal, so by default a spot is
-# chosen to pack (outermost, snug against a neighbour, keeping the middle free) from uniform samples,
-# over almost the whole goal, with the largest gap that still fits. Measured on the planners' own
-# predictions, 40 ten-object scenes: pick-only sorted 37 with PLACE_TIERS, 22 with the reference rule
-# first (REFERENCE_PLACE_TIERS). Gaps: 0.02 m lets the open fingers (0.085 m stroke) clear a
-# neighbour, 0.01 m the closed fingers, 0.004 m only the discs themselves.
-@dataclass(frozen=True)
-class PlaceTier:
-    boundary_margin_m: float | None  # centre this far inside the goal circle; None: robot.place_padding_m
-    extra_gap_m: float | None  # centre distance at least 2r + this; None: robot.place_padding_m
-    packed: bool
-
-
-PLACE_TIERS = (
-    PlaceTier(0.01, 0.02, packed=True),
-    PlaceTier(0.01, 0.01, packed=True),
-    PlaceTier(0.005, 0.004, packed=True),
-)
-REFERENCE_PLACE_TIERS = (PlaceTier(None, None, packed=False), *PLACE_TIERS)
-PLACE_SAMPLES_PER_TIER = 512
-PACKING_SNUG_CAP_M = 0.05  # beyond this a neighbour does not make a spot any less snug
-
 _KIND_RANK = {"pick": 0, "push": 1}
-
-
-def sample_place_spot(
-    world: WorldState,
-    object_id: int,
-    config: RunConfig,
-    rng: np.random.Generator,
-    tiers: tuple[PlaceTier, ...] = PLACE_TIERS,
-) -> tuple[float, float] | None:
-    """A collision-free spot in the object's goal region (see PLACE_TIERS), or None when it is full."""
-    obj = world.object(object_id)
-    goal = world.goal_for(obj.colour)
-    r = config.object_spec.radius_m
-    padding = config.robot.place_padding_m
-    others = np.array(
-        [o.p_table_object for o in world.objects if o.object_id != object_id], dtype=np.float64
-    ).reshape(-1, 2)
-    for tier in tiers:
-        margin_m = padding if tier.boundary_margin_m is None else tier.boundary_margin_m
-        extra_m = padding if tier.extra_gap_m is None else tier.extra_gap_m
-        disc_radius_m = goal.radius_m - margin_m
-        if disc_radius_m <= 0.0:
-            continue
-        spot = _free_spot(goal, disc_radius_m, 2.0 * r + extra_m, others, tier.packed, rng)
-        if spot is not None:
-            return spot
-    return None
-
-
-def _free_spot(
-    goal: GoalRegion,
-    disc_radius_m: float,
-    min_gap_m: float,
-    others: NDArray[np.float64],
-    packed: bool,
-    rng: np.random.Generator,
-) -> tuple[float, float] | None:
-    """Uniform samples in the disc; the first free one, or with ``packed`` the most packing one."""
-    rho = disc_radius_m * np.sqrt(rng.random(PLACE_SAMPLES_PER_TIER))
-    theta = 2.0 * math.pi * rng.random(PLACE_SAMPLES_PER_TIER)
-    points = np.column_stack(
-        [goal.p_table_centre[0] + rho * np.cos(theta), goal.p_table_centre[1] + rho * np.sin(theta)]
-    )
-    if others.shape[0] == 0:
-        nearest_m = np.full(len(points), np.inf)
-    else:
-        nearest_m = np.min(np.linalg.norm(points[:, None, :] - others[None, :, :], axis=2), axis=1)
-    free = nearest_m >= min_gap_m
-    if not np.any(free):
-        return None
-    if packed:
-        score = rho - np.minimum(nearest_m - min_gap_m, PACKING_SNUG_CAP_M)
-        index = int(np.argmax(np.where(free, score, -np.inf)))
-    else:
-        index = int(np.flatnonzero(free)[0])
-    return (float(points[index, 0]), float(points[index, 1]))
 
 
 def _bar_overlaps(
@@ -156,7 +78,8 @@ def push_line(
     contact_m = r + pusher.width_m / 2.0
     end = p_goal - d * contact_m
     centres = np.array([o.p_table_object for o in world.objects], dtype=np.float64)
-    half_w = PUSH_START_GROWTH * pusher.width_m / 2.0
+    # The open fingers spread along the push (tool y) past the grown bar's half width: clear them too.
+    half_w = max(PUSH_START_GROWTH * pusher.width_m / 2.0, FINGERS.outer_m + FINGERS.margin_m)
     half_l = PUSH_START_GROWTH * pusher.length_m / 2.0
     n_steps = round(PUSH_MAX_BACKOFF_M / PUSH_BACKOFF_STEP_M)
     for i in range(n_steps + 1):
@@ -177,6 +100,7 @@ class GreedyPlanner:
         config: RunConfig,
         name: str = "greedy",
         place_tiers: tuple[PlaceTier, ...] = PLACE_TIERS,
+        clearance: FingerClearance | None = None,
     ) -> None:
         self.name = name
         self._place_tiers = place_tiers
@@ -184,21 +108,22 @@ class GreedyPlanner:
         self._predictor = predictor
         self._feasibility = feasibility
         self._config = config
+        self._clearance = clearance or FingerClearance(keyframes, config.object_spec.radius_m)
 
-    def candidates(self, world: WorldState, rng: np.random.Generator) -> list[ScoredAction]:
+    def candidates(
+        self, world: WorldState, rng: np.random.Generator, excluded: frozenset[ActionKey] = frozenset()
+    ) -> list[ScoredAction]:
         """Pick then push for each misplaced object, in world order, each with its predicted outcome."""
         scored: list[ScoredAction] = []
         for object_id in world.misplaced():
-            obj = world.object(object_id)
-            spot = sample_place_spot(world, object_id, self._config, rng, self._place_tiers)
-            if spot is None:
-                log.debug("pick of object %d: no free spot in its goal", object_id)
-            else:
-                pick = self._keyframes.pick_place(object_id, obj.p_table_object, spot)
-                after = world.with_objects(
-                    tuple(o.moved_to(spot) if o.object_id == object_id else o for o in world.objects)
+            if ("pick", object_id) not in excluded:
+                pick = pick_place_candidate(
+                    world, object_id, self._config, rng, self._keyframes, self._clearance, self._place_tiers
                 )
-                scored.append(ScoredAction(pick, after, after.heuristic()))
+                if pick is not None:
+                    scored.append(pick)
+            if ("push", object_id) in excluded:
+                continue
             line = push_line(world, object_id, self._config, self._keyframes)
             if line is None:
                 log.debug("push of object %d: no clear start within %.2f m", object_id, PUSH_MAX_BACKOFF_M)
@@ -217,13 +142,17 @@ class GreedyPlanner:
                 return False
         return self._feasibility.ok(action)
 
-    def plan(self, world: WorldState, rng: np.random.Generator) -> Plan:
+    def plan(
+        self, world: WorldState, rng: np.random.Generator, excluded: frozenset[ActionKey] = frozenset()
+    ) -> Plan:
+        """The best candidate not in ``excluded`` (actions that failed in execution)."""
         t0 = time.perf_counter()
         if world.all_sorted():
             raise PlanningError("every object is already in its goal region")
-        usable = tuple(c for c in self.candidates(world, rng) if self._usable(c))
+        usable = tuple(c for c in self.candidates(world, rng, excluded) if self._usable(c))
         if not usable:
-            raise PlanningError(f"no feasible action for misplaced objects {world.misplaced()}")
+            note = f" (excluded after failures: {sorted(excluded)})" if excluded else ""
+            raise PlanningError(f"no feasible action for misplaced objects {world.misplaced()}{note}")
         chosen = choose(usable)
         if chosen.predicted_heuristic > world.heuristic() - MIN_IMPROVEMENT_M:
             raise PlanningError(

@@ -2,9 +2,9 @@
 
 Push: the tool is horizontal at ``robot.push_height_m``, its z axis perpendicular to the push and
 pointing away from the robot base, so the gripper and the wrist behind it sweep broadside like a bar
-(the paper's forearm push). Pick-and-place: overhead grasp, with the yaw about vertical kept in the
-same relation to the radial direction as at home, so the base joint does the turning and the wrist
-hardly spins.
+(the paper's forearm push). Pick-and-place: overhead grasp, by default with the yaw about vertical
+kept in the same relation to the radial direction as at home, so the base joint does the turning and
+the wrist hardly spins; the planners turn it from there to clear the fingers (see ``grasp.py``).
 """
 
 from __future__ import annotations
@@ -52,7 +52,6 @@ PUSH_TOOL_X_WORLD_Z = -1.0
 HOME_R_BASE_TOOL: NDArray[np.float64] = np.array([[0.0, -1.0, 0.0], [-1.0, 0.0, 0.0], [0.0, 0.0, -1.0]])
 HOME_P_BASE_TOOL: tuple[float, float, float] = (0.35, 0.11, 0.41)
 
-
 def _unit(v: NDArray[np.float64]) -> NDArray[np.float64]:
     n = float(np.linalg.norm(v))
     if n < 1e-9:
@@ -83,6 +82,7 @@ class KeyframeBuilder:
     ) -> None:
         """The home pose defaults to the documented one; pass FK of the home joints when known."""
         self._robot = config.robot
+        self.pick_lift_m = config.robot.pregrasp_lift_m  # validated in RunConfig to clear the others' tops
         self._T_table_base = np.asarray(T_table_base, dtype=np.float64)
         self._T_base_table = invert(self._T_table_base)
         self.pusher = pusher
@@ -140,30 +140,52 @@ class KeyframeBuilder:
             keyframes=keyframes,
         )
 
-    def overhead_rotation_table(self, p_table_xy: tuple[float, float]) -> NDArray[np.float64]:
-        """Tool z down, tool x at the home angle from the radial direction (measured in base xy)."""
-        p_base = self._T_base_table @ np.array([p_table_xy[0], p_table_xy[1], 0.0, 1.0])
-        yaw_base = math.atan2(float(p_base[1]), float(p_base[0])) + self._yaw_offset_rad
-        x_base = np.array([math.cos(yaw_base), math.sin(yaw_base), 0.0])
-        R_table_base = self._T_table_base[:3, :3]
-        return frame_from_axes(R_table_base @ x_base, R_table_base @ np.array([0.0, 0.0, -1.0]))
+    def default_yaws_table_rad(self, p_table_xy: NDArray[np.float64]) -> NDArray[np.float64]:
+        """Overhead tool x angle (rad, table frame) at each point of an (N, 2) array: the home angle
+        from the radial direction (measured in base xy), so the base joint does the turning."""
+        points = np.asarray(p_table_xy, dtype=np.float64).reshape(-1, 2)
+        homogeneous = np.column_stack([points, np.zeros(len(points)), np.ones(len(points))])
+        p_base = homogeneous @ self._T_base_table.T
+        yaw_base = np.arctan2(p_base[:, 1], p_base[:, 0]) + self._yaw_offset_rad
+        x_base = np.column_stack([np.cos(yaw_base), np.sin(yaw_base), np.zeros(len(points))])
+        x_table = x_base @ self._T_table_base[:3, :3].T
+        return np.asarray(np.arctan2(x_table[:, 1], x_table[:, 0]), dtype=np.float64)
+
+    def overhead_rotation_table(
+        self, p_table_xy: tuple[float, float], yaw_offset_rad: float = 0.0
+    ) -> NDArray[np.float64]:
+        """Tool z down, tool x turned ``yaw_offset_rad`` (about the table's up axis) from the default."""
+        yaw = float(self.default_yaws_table_rad(np.array([p_table_xy]))[0]) + yaw_offset_rad
+        return frame_from_axes(np.array([math.cos(yaw), math.sin(yaw), 0.0]), np.array([0.0, 0.0, -1.0]))
 
     def pick_place(
-        self, object_id: int, p_table_pick: tuple[float, float], p_table_place: tuple[float, float]
+        self,
+        object_id: int,
+        p_table_pick: tuple[float, float],
+        p_table_place: tuple[float, float],
+        *,
+        grasp_yaw_offset_rad: float = 0.0,
+        place_yaw_offset_rad: float = 0.0,
     ) -> PickPlaceAction:
-        """Overhead grasp with the finger pads at ``robot.grasp_height_m``; place at the same height."""
+        """Overhead grasp with the finger pads at ``robot.grasp_height_m``; place at the same height.
+
+        The yaw offsets turn the open fingers away from neighbours (see :mod:`executive.planning.grasp`);
+        the object is a cylinder, so grasp and place yaws are independent.
+        """
         robot = self._robot
         z_grasp = robot.grasp_height_m + robot.gripper.tcp_offset_m
-        z_above = z_grasp + robot.pregrasp_lift_m
+        z_above = z_grasp + self.pick_lift_m
+        R_grasp = self.overhead_rotation_table(p_table_pick, grasp_yaw_offset_rad)
+        R_place = self.overhead_rotation_table(p_table_place, place_yaw_offset_rad)
 
-        def at(p_xy: tuple[float, float], z_m: float) -> ToolPose:
-            return self._pose(self.overhead_rotation_table(p_xy), np.array([p_xy[0], p_xy[1], z_m]))
+        def at(R: NDArray[np.float64], p_xy: tuple[float, float], z_m: float) -> ToolPose:
+            return self._pose(R, np.array([p_xy[0], p_xy[1], z_m]))
 
         keyframes = PickPlaceKeyframes(
-            pregrasp=at(p_table_pick, z_above),
-            grasp=at(p_table_pick, z_grasp),
-            preplace=at(p_table_place, z_above),
-            place=at(p_table_place, z_grasp),
+            pregrasp=at(R_grasp, p_table_pick, z_above),
+            grasp=at(R_grasp, p_table_pick, z_grasp),
+            preplace=at(R_place, p_table_place, z_above),
+            place=at(R_place, p_table_place, z_grasp),
         )
         return PickPlaceAction(
             object_id=object_id,

@@ -8,10 +8,11 @@ import time
 import numpy as np
 
 from executive.config import RunConfig
-from executive.planning.actions import Plan, PlanningError, ScoredAction
+from executive.planning.actions import ActionKey, Plan, PlanningError
 from executive.planning.feasibility import FeasibilityCheck
-from executive.planning.greedy import PLACE_TIERS, PlaceTier, sample_place_spot
+from executive.planning.grasp import FingerClearance
 from executive.planning.keyframes import KeyframeBuilder
+from executive.planning.placement import PLACE_TIERS, PlaceTier, pick_place_candidate
 from executive.world import WorldState
 
 log = logging.getLogger(__name__)
@@ -20,8 +21,9 @@ log = logging.getLogger(__name__)
 class PickOnlyPlanner:
     """Picks a random misplaced object (the episode's rng) and places it at a random free goal spot.
 
-    The misplaced objects are shuffled once per call; the first whose pick-and-place has a free spot
-    and is reachable is chosen, so an unreachable object does not end the run while others remain.
+    The misplaced objects whose pick is not excluded are shuffled once per call; the first whose
+    pick-and-place has finger-clear yaws, a free spot and is reachable is chosen, so an object that
+    cannot be picked now does not end the run while others remain.
     """
 
     def __init__(
@@ -31,30 +33,32 @@ class PickOnlyPlanner:
         config: RunConfig,
         name: str = "pick-only",
         place_tiers: tuple[PlaceTier, ...] = PLACE_TIERS,
+        clearance: FingerClearance | None = None,
     ) -> None:
         self.name = name
         self._place_tiers = place_tiers
         self._keyframes = keyframes
         self._feasibility = feasibility
         self._config = config
+        self._clearance = clearance or FingerClearance(keyframes, config.object_spec.radius_m)
 
-    def plan(self, world: WorldState, rng: np.random.Generator) -> Plan:
+    def plan(
+        self, world: WorldState, rng: np.random.Generator, excluded: frozenset[ActionKey] = frozenset()
+    ) -> Plan:
         t0 = time.perf_counter()
         misplaced = world.misplaced()
         if not misplaced:
             raise PlanningError("every object is already in its goal region")
-        for index in rng.permutation(len(misplaced)):
-            object_id = misplaced[int(index)]
-            spot = sample_place_spot(world, object_id, self._config, rng, self._place_tiers)
-            if spot is None:
-                log.debug("pick of object %d: no free spot in its goal", object_id)
-                continue
-            action = self._keyframes.pick_place(object_id, world.object(object_id).p_table_object, spot)
-            if not self._feasibility.ok(action):
-                continue
-            after = world.with_objects(
-                tuple(o.moved_to(spot) if o.object_id == object_id else o for o in world.objects)
+        allowed = tuple(i for i in misplaced if ("pick", i) not in excluded)
+        if not allowed:
+            raise PlanningError(f"the picks of all misplaced objects {misplaced} are excluded after failures")
+        for index in rng.permutation(len(allowed)):
+            object_id = allowed[int(index)]
+            chosen = pick_place_candidate(
+                world, object_id, self._config, rng, self._keyframes, self._clearance, self._place_tiers
             )
-            chosen = ScoredAction(action, after, after.heuristic())
+            if chosen is None or not self._feasibility.ok(chosen.action):
+                continue
             return Plan(chosen, (chosen,), self.name, time.perf_counter() - t0)
-        raise PlanningError(f"no feasible pick-and-place for misplaced objects {misplaced}")
+        note = f" (excluded after failures: {sorted(excluded)})" if excluded else ""
+        raise PlanningError(f"no feasible pick-and-place for misplaced objects {allowed}{note}")

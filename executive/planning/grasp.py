@@ -1,0 +1,121 @@
+"""Overhead grasp and place yaws whose open fingers clear the neighbouring objects.
+
+At grasp height the palm is above the object tops, but the two open fingers reach down beside the
+object, to below the tops of its neighbours. Coming down with a finger on a neighbour stalls the
+descent in PyBullet (and on a real arm knocks the neighbour away), so the rotation about the vertical
+is chosen per pick and per place: the yaw closest to the default (which keeps the wrist from spinning,
+see ``keyframes.yaw_offset_from_home``) whose two finger footprints, grown by a margin, miss every other
+object's disc. The fingers are symmetric, so offsets over 180 degrees cover every finger orientation.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+
+from executive.planning.keyframes import KeyframeBuilder
+
+
+@dataclass(frozen=True)
+class FingerGeometry:
+    """One open finger (body plus pad) of ``assets/gripper_2f85.urdf`` seen from above, in tool xy.
+
+    The fingers close along tool y; open, a pad's inner face is ``inner_m`` from the tool axis and the
+    finger body's outer face ``outer_m`` (body 0.008 m thick at y = 0.0525, pad 0.006 m at 0.0455).
+    """
+
+    inner_m: float = 0.0425
+    outer_m: float = 0.0565
+    half_width_m: float = 0.011  # half the finger's 0.022 m along tool x
+    margin_m: float = 0.005  # grown by this on every side: perception and tracking error
+
+    @property
+    def centre_m(self) -> float:
+        return 0.5 * (self.inner_m + self.outer_m)
+
+    @property
+    def half_extents_m(self) -> tuple[float, float]:
+        """Half sizes (along tool x, along tool y) of the grown footprint."""
+        return (self.half_width_m + self.margin_m, 0.5 * (self.outer_m - self.inner_m) + self.margin_m)
+
+
+FINGERS = FingerGeometry()
+YAW_STEP_RAD = math.radians(7.5)
+
+
+def yaw_offsets_rad(step_rad: float = YAW_STEP_RAD) -> NDArray[np.float64]:
+    """Offsets in (-90, 90] degrees, by increasing size; at equal size the positive one first."""
+    n = math.floor(0.5 * math.pi / step_rad + 1e-9)
+    offsets = [0.0]
+    for k in range(1, n + 1):
+        offsets.append(k * step_rad)
+        if k * step_rad < 0.5 * math.pi - 1e-9:
+            offsets.append(-k * step_rad)
+    return np.array(offsets, dtype=np.float64)
+
+
+def fingers_clear(
+    p_table_xy: NDArray[np.float64],
+    yaws_table_rad: NDArray[np.float64],
+    others: NDArray[np.float64],
+    radius_m: float,
+    fingers: FingerGeometry = FINGERS,
+) -> NDArray[np.bool_]:
+    """(N, K): do both footprints at point n (N x 2) and yaw k (N x K) miss every disc in ``others``?
+
+    A yaw is the table-frame angle of tool x; with tool z down, tool y (the finger axis) is then
+    (sin yaw, -cos yaw), as ``geometry.frame_from_axes`` builds it.
+    """
+    points = np.asarray(p_table_xy, dtype=np.float64).reshape(-1, 2)
+    yaws = np.asarray(yaws_table_rad, dtype=np.float64)
+    if len(others) == 0:
+        return np.ones(yaws.shape, dtype=bool)
+    rel = np.asarray(others, dtype=np.float64)[None, :, :] - points[:, None, :]  # (N, M, 2)
+    cos, sin = np.cos(yaws)[:, :, None], np.sin(yaws)[:, :, None]  # (N, K, 1)
+    rx, ry = rel[:, None, :, 0], rel[:, None, :, 1]  # (N, 1, M)
+    along_x = rx * cos + ry * sin
+    along_y = rx * sin - ry * cos  # along tool y
+    hx, hy = fingers.half_extents_m
+    dx = np.maximum(np.abs(along_x) - hx, 0.0)
+    # Both fingers at once: the nearer one is at |along_y| = centre (the footprints are mirror images).
+    dy = np.maximum(np.abs(np.abs(along_y) - fingers.centre_m) - hy, 0.0)
+    hits = dx * dx + dy * dy < radius_m * radius_m  # (N, K, M)
+    return np.asarray(~np.any(hits, axis=2), dtype=bool)
+
+
+class FingerClearance:
+    """Chooses overhead yaw offsets (from ``KeyframeBuilder``'s default yaw) with clear fingers."""
+
+    def __init__(
+        self,
+        keyframes: KeyframeBuilder,
+        object_radius_m: float,
+        fingers: FingerGeometry = FINGERS,
+        yaw_step_rad: float = YAW_STEP_RAD,
+    ) -> None:
+        self._keyframes = keyframes
+        self._radius_m = object_radius_m
+        self.fingers = fingers
+        self.offsets_rad = yaw_offsets_rad(yaw_step_rad)
+
+    def clear_offsets(
+        self, p_table_xy: NDArray[np.float64], others: NDArray[np.float64]
+    ) -> NDArray[np.bool_]:
+        """(N, K) mask over points (N x 2) and ``offsets_rad``: True where both fingers are clear."""
+        points = np.asarray(p_table_xy, dtype=np.float64).reshape(-1, 2)
+        yaws = self._keyframes.default_yaws_table_rad(points)[:, None] + self.offsets_rad[None, :]
+        return fingers_clear(points, yaws, np.asarray(others, dtype=np.float64).reshape(-1, 2),
+                             self._radius_m, self.fingers)
+
+    def first_clear(self, mask: NDArray[np.bool_]) -> NDArray[np.float64]:
+        """Per row of a ``clear_offsets`` mask, the smallest clear offset (NaN where none is clear)."""
+        index = np.argmax(mask, axis=1)
+        return np.where(np.any(mask, axis=1), self.offsets_rad[index], np.nan)
+
+    def best_offset_rad(self, p_table_xy: tuple[float, float], others: NDArray[np.float64]) -> float | None:
+        """The clear offset closest to the default yaw at ``p_table_xy``, or None when every yaw hits."""
+        offset = float(self.first_clear(self.clear_offsets(np.array([p_table_xy]), others))[0])
+        return None if math.isnan(offset) else offset

@@ -1,0 +1,150 @@
+"""Pick-and-place candidates: a grasp yaw with clear fingers, a free place spot with its own yaw.
+
+Shared by the greedy planner and the pick-only baseline so both see the same rules: an object whose
+neighbours leave no yaw for the open fingers is not offered, and a place spot counts only if some yaw
+clears the fingers of the objects already there (the picked object itself has left its old spot).
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+
+from executive.config import RunConfig
+from executive.planning.actions import ScoredAction
+from executive.planning.grasp import FingerClearance
+from executive.planning.keyframes import KeyframeBuilder
+from executive.world import GoalRegion, WorldState
+
+log = logging.getLogger(__name__)
+
+
+# Place spots, tier by tier until one gives a spot. The reference rule (uniform in the goal disc shrunk
+# by robot.place_padding_m, at least 2r + padding from every other object) fits only two objects in an
+# empty goal (a 0.06 m disc, 0.106 m apart), and randomly placed discs fill a 0.1 m goal after about
+# four, so by default a spot is chosen to pack (outermost, snug against a neighbour, keeping the middle
+# free) from uniform samples, over almost the whole goal, with the largest gap that still fits (before
+# the finger check, 40 ten-object scenes: pick-only sorted 37 with PLACE_TIERS, 22 with the reference
+# rule first). In every tier a spot also needs a yaw whose open fingers clear the neighbours
+# (grasp.FingerClearance); with it a goal still takes six objects (20 of 20 seeds, seven in 7 of 20),
+# more than balanced colours need (five of a colour in a ten-object scene).
+@dataclass(frozen=True)
+class PlaceTier:
+    boundary_margin_m: float | None  # centre this far inside the goal circle; None: robot.place_padding_m
+    extra_gap_m: float | None  # centre distance at least 2r + this; None: robot.place_padding_m
+    packed: bool
+
+
+PLACE_TIERS = (
+    PlaceTier(0.01, 0.02, packed=True),
+    PlaceTier(0.01, 0.01, packed=True),
+    PlaceTier(0.005, 0.004, packed=True),
+)
+REFERENCE_PLACE_TIERS = (PlaceTier(None, None, packed=False), *PLACE_TIERS)
+PLACE_SAMPLES_PER_TIER = 2048  # 512 missed the one small usable pocket of a crowded goal (tests)
+PACKING_SNUG_CAP_M = 0.05  # beyond this a neighbour does not make a spot any less snug
+
+
+@dataclass(frozen=True)
+class PlaceSpot:
+    p_table: tuple[float, float]
+    yaw_offset_rad: float  # from the default overhead yaw at p_table (see FingerClearance)
+
+
+def _others(world: WorldState, object_id: int) -> NDArray[np.float64]:
+    return np.array(
+        [o.p_table_object for o in world.objects if o.object_id != object_id], dtype=np.float64
+    ).reshape(-1, 2)
+
+
+def sample_place_spot(
+    world: WorldState,
+    object_id: int,
+    config: RunConfig,
+    rng: np.random.Generator,
+    clearance: FingerClearance,
+    tiers: tuple[PlaceTier, ...] = PLACE_TIERS,
+) -> PlaceSpot | None:
+    """A free spot in the object's goal region with a finger-clear yaw (see PLACE_TIERS), or None."""
+    goal = world.goal_for(world.object(object_id).colour)
+    r = config.object_spec.radius_m
+    padding = config.robot.place_padding_m
+    others = _others(world, object_id)
+    for tier in tiers:
+        margin_m = padding if tier.boundary_margin_m is None else tier.boundary_margin_m
+        extra_m = padding if tier.extra_gap_m is None else tier.extra_gap_m
+        disc_radius_m = goal.radius_m - margin_m
+        if disc_radius_m <= 0.0:
+            continue
+        spot = _free_spot(goal, disc_radius_m, 2.0 * r + extra_m, others, tier.packed, clearance, rng)
+        if spot is not None:
+            return spot
+    return None
+
+
+def _free_spot(
+    goal: GoalRegion,
+    disc_radius_m: float,
+    min_gap_m: float,
+    others: NDArray[np.float64],
+    packed: bool,
+    clearance: FingerClearance,
+    rng: np.random.Generator,
+) -> PlaceSpot | None:
+    """Uniform samples in the disc; the first usable one, or with ``packed`` the most packing one."""
+    rho = disc_radius_m * np.sqrt(rng.random(PLACE_SAMPLES_PER_TIER))
+    theta = 2.0 * math.pi * rng.random(PLACE_SAMPLES_PER_TIER)
+    points = np.column_stack(
+        [goal.p_table_centre[0] + rho * np.cos(theta), goal.p_table_centre[1] + rho * np.sin(theta)]
+    )
+    if others.shape[0] == 0:
+        nearest_m = np.full(len(points), np.inf)
+    else:
+        nearest_m = np.min(np.linalg.norm(points[:, None, :] - others[None, :, :], axis=2), axis=1)
+    free = nearest_m >= min_gap_m
+    if not np.any(free):
+        return None
+    yaw_offset = np.full(len(points), np.nan)
+    yaw_offset[free] = clearance.first_clear(clearance.clear_offsets(points[free], others))
+    usable = ~np.isnan(yaw_offset)
+    if not np.any(usable):
+        return None
+    if packed:
+        score = rho - np.minimum(nearest_m - min_gap_m, PACKING_SNUG_CAP_M)
+        index = int(np.argmax(np.where(usable, score, -np.inf)))
+    else:
+        index = int(np.flatnonzero(usable)[0])
+    return PlaceSpot((float(points[index, 0]), float(points[index, 1])), float(yaw_offset[index]))
+
+
+def pick_place_candidate(
+    world: WorldState,
+    object_id: int,
+    config: RunConfig,
+    rng: np.random.Generator,
+    keyframes: KeyframeBuilder,
+    clearance: FingerClearance,
+    tiers: tuple[PlaceTier, ...] = PLACE_TIERS,
+) -> ScoredAction | None:
+    """The pick-and-place of one object with its (certain) outcome; None when it cannot be offered."""
+    obj = world.object(object_id)
+    grasp_yaw = clearance.best_offset_rad(obj.p_table_object, _others(world, object_id))
+    if grasp_yaw is None:
+        log.debug("pick of object %d: no yaw clears the fingers of its neighbours", object_id)
+        return None
+    spot = sample_place_spot(world, object_id, config, rng, clearance, tiers)
+    if spot is None:
+        log.debug("pick of object %d: no free spot in its goal", object_id)
+        return None
+    action = keyframes.pick_place(
+        object_id, obj.p_table_object, spot.p_table,
+        grasp_yaw_offset_rad=grasp_yaw, place_yaw_offset_rad=spot.yaw_offset_rad,
+    )
+    after = world.with_objects(
+        tuple(o.moved_to(spot.p_table) if o.object_id == object_id else o for o in world.objects)
+    )
+    return ScoredAction(action, after, after.heuristic())
