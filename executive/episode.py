@@ -128,7 +128,7 @@ def _summary(
         outcome = "out-of-time"
     return {
         "method": config.method,
-        "planner": PLANNER_BY_METHOD[config.method],
+        "planner": "+".join(log.planners_used()) or PLANNER_BY_METHOD[config.method],
         "seed": config.seed,
         "objects": len(final.objects),
         "driver": config.driver,

@@ -27,6 +27,7 @@ class ActionRecord:
     planning_time_s: float
     started_s: float
     candidates: int
+    planner: str
     achieved_heuristic: float | None = None
     objects_moved: int | None = None
     robot_time_s: float = 0.0
@@ -73,6 +74,7 @@ class EpisodeLog:
                 planning_time_s=plan.planning_time_s,
                 started_s=t_s,
                 candidates=len(plan.candidates),
+                planner=plan.planner,
             )
         )
 
@@ -93,11 +95,16 @@ class EpisodeLog:
             counts[record.kind] = counts.get(record.kind, 0) + 1
         return counts
 
+    def planners_used(self) -> list[str]:
+        """Names of the planners that chose this episode's actions, in order of first use."""
+        return list(dict.fromkeys(record.planner for record in self.actions))
+
     def to_jsonable(self) -> list[dict[str, Any]]:
         return [
             {
                 "index": r.index,
                 "kind": r.kind,
+                "planner": r.planner,
                 "object_id": r.object_id,
                 "objects_moved": r.objects_moved,
                 "heuristic_before": r.heuristic_before,

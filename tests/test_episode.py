@@ -53,3 +53,14 @@ def test_cli_json_summary_has_the_stable_keys(tmp_path: Path) -> None:
     action_lines = [line for line in result.stdout.splitlines() if line.startswith("#")]
     assert len(action_lines) == sum(summary["actions"].values())
     assert all(line.split()[1] == "pick" for line in action_lines)
+
+
+def test_same_seed_same_episode() -> None:
+    config = load_config(None, {"scenario.n_objects": 3, "seed": 11, "method": "push-pick"})
+    first, second = run_episode(config).summary, run_episode(config).summary
+    for summary in (first, second):
+        for key in ("wall_time_s", "planning_time_s"):
+            summary.pop(key)
+        for record in summary["action_log"]:
+            record.pop("planning_time_s")
+    assert first == second
