@@ -52,7 +52,7 @@ class TableConfig(_Strict):
     size_y_m: float = Field(1.5, gt=0)
     thickness_m: float = Field(0.03, gt=0)
     x_near_m: float = 0.22
-    friction: float = Field(0.5, ge=0)
+    friction: float = Field(0.3, ge=0)
 
     def bounds(self) -> tuple[float, float, float, float]:
         return (self.x_near_m, self.x_near_m + self.size_x_m, -self.size_y_m / 2, self.size_y_m / 2)
@@ -135,7 +135,7 @@ class RobotConfig(_Strict):
     limits: MotionLimits = MotionLimits()
     gripper: GripperConfig = GripperConfig()
     push_height_m: float = Field(0.06, description="tool0 above the table during a push")
-    push_speed_mps: float = Field(0.1, gt=0)
+    push_speed_mps: float = Field(0.15, gt=0, description="see docs/pybullet.md")
     approach_height_m: float = Field(0.20, gt=0, description="tool0 above the table before descending")
     retract_lift_m: float = Field(0.10, gt=0)
     grasp_height_m: float = Field(0.08, gt=0, description="finger pads above the table when grasping")

@@ -181,7 +181,8 @@ def test_greedy_breaks_a_push_pick_tie_towards_the_pick(planners: dict[str, obje
     blue_out_m = BLUE_GOAL.distance_outside((0.22, 0.30))
     assert by_kind[("push", 0)] == pytest.approx(blue_out_m, abs=1e-9)
     assert by_kind[("pick", 0)] == pytest.approx(blue_out_m, abs=1e-9)
-    assert min(by_kind[("pick", 1)], by_kind[("push", 1)]) > blue_out_m + 0.05
+    assert by_kind[("pick", 1)] > blue_out_m + 0.05
+    assert ("push", 1) not in by_kind  # blue 1 sits on the near edge: pushing it is never offered
     assert (plan.chosen.action.kind, plan.chosen.action.object_id) == ("pick", 0)
 
 

@@ -10,7 +10,7 @@ import pytest
 from executive.config import RunConfig, config_from_dict
 from executive.motion.generator import MotionGenerator
 from executive.motion.kinematics import UR5Kinematics
-from executive.planning.feasibility import ReachabilityCheck
+from executive.planning.feasibility import AlwaysFeasible, ReachabilityCheck
 from executive.planning.greedy import GreedyPlanner
 from executive.planning.keyframes import PUSHER, KeyframeBuilder
 from executive.planning.predict import PushPredictor, objects_off_table
@@ -80,6 +80,32 @@ def test_a_push_over_the_edge_shows_the_object_off_the_table(keyframes: Keyframe
     assert after.object(0).p_table_object[1] > y_edge
     assert objects_off_table(after, CONFIG.table) == (0,)
     assert objects_off_table(world, CONFIG.table) == ()
+
+
+def test_an_object_left_at_the_edge_counts_as_unsafe() -> None:
+    x_near = CONFIG.table.bounds()[0]
+    world = _world((x_near + 0.05, 0.0))
+    assert objects_off_table(world, CONFIG.table) == ()
+    assert objects_off_table(world, CONFIG.table, margin_m=0.033 + 0.03) == (0,)
+    assert objects_off_table(_world((x_near + 0.07, 0.0)), CONFIG.table, margin_m=0.063) == ()
+
+
+def test_greedy_discards_a_push_that_leaves_an_object_at_the_near_edge() -> None:
+    """A push toward the robot that stops a moved object within r + 3 cm of the near edge is not offered."""
+    x_near = CONFIG.table.bounds()[0]
+    blue_goal = GoalRegion(Colour.BLUE, (x_near + 0.05, -0.05), 0.10)
+    goals = (GoalRegion(Colour.RED, (0.40, 0.30), 0.10), blue_goal)
+    world = WorldState(
+        (ObjectState(0, Colour.BLUE, (x_near + 0.17, -0.05)), ObjectState(1, Colour.RED, (0.40, 0.30))), goals
+    )
+    keyframes = KeyframeBuilder(CONFIG, T_table_base(CONFIG.mounting))
+    planner = GreedyPlanner(keyframes, PushPredictor(CONFIG), AlwaysFeasible(), CONFIG)
+    push = next(c for c in planner.candidates(world, np.random.default_rng(0)) if c.action.kind == "push")
+    ends_x = push.predicted.object(0).p_table_object[0]
+    assert x_near < ends_x < x_near + CONFIG.object_spec.radius_m + 0.03  # on the table, but at the edge
+    plan = planner.plan(world, np.random.default_rng(0))
+    assert plan.chosen.action.kind == "pick"
+    assert all(c.action.kind != "push" for c in plan.candidates)
 
 
 def test_greedy_discards_a_push_that_drives_another_object_off_the_table() -> None:

@@ -19,6 +19,7 @@ from executive.geometry import Matrix4, frame_from_axes, invert, make_transform
 from executive.motion.generator import MotionGenerator
 from executive.motion.kinematics import UR5Kinematics
 from executive.motion.trajectory import JointTrajectory
+from executive.planning.keyframes import KeyframeBuilder
 from executive.scenario import Scene, T_table_base, generate_scene
 from executive.world import Colour
 
@@ -30,6 +31,7 @@ R_TOOL_DOWN = np.array([[0.0, -1.0, 0.0], [-1.0, 0.0, 0.0], [0.0, 0.0, -1.0]])
 """Tool z down, as at the home pose."""
 PLACE_TOLERANCE_M = 0.01
 UPRIGHT_TILT_RAD = 0.05
+PUSH_MAX_TILT_RAD = 0.1
 
 
 def _config(*objects_xy: tuple[float, float], n_objects: int = 5) -> RunConfig:
@@ -240,3 +242,35 @@ def test_cancel_stops_the_fingers(robot_factory: RobotFactory) -> None:
     robot.driver.advance(0.5)
     np.testing.assert_allclose(robot.driver.finger_positions_m(), stopped, atol=2e-4)
     assert min(stopped) > 0.005 and max(stopped) < FINGER_STROKE_M - 0.005
+
+
+@pytest.mark.parametrize("offset_along_bar_m", [-0.06, 0.06], ids=["wrist", "palm"])
+def test_forearm_push_slides_a_cylinder_without_tipping(
+    robot_factory: RobotFactory, motion: MotionGenerator, offset_along_bar_m: float
+) -> None:
+    """The planner's push (KeyframeBuilder, push posture, push height and speed) slides, never tips."""
+    x_m, start_y_m, end_y_m = 0.45, -0.10, 0.12
+    object_xy = (x_m + offset_along_bar_m, 0.0)
+    config = _config(object_xy)
+    robot = robot_factory(config)
+    builder = KeyframeBuilder(config, T_table_base(config.mounting))
+    action = builder.push(0, (x_m, start_y_m), (x_m, end_y_m))
+    keyframes = action.keyframes
+    push_posture = np.asarray(config.robot.push_posture_joints_rad, dtype=float)
+    q_approach = motion.kinematics.ik(keyframes.approach.matrix(), push_posture)
+    d = robot.driver
+    assert robot.run(motion.joint_move(d.joint_positions(), q_approach)).state is MotionState.SUCCEEDED
+    assert robot.line_to(keyframes.push_start.matrix()).state is MotionState.SUCCEEDED
+    d.start_trajectory(motion.linear_move(d.joint_positions(), keyframes.push_end.matrix(), action.speed_mps))
+    max_tilt_rad = 0.0
+    while robot.driver.motion_status().state is MotionState.RUNNING:
+        robot.driver.advance(config.tick_period_s)
+        max_tilt_rad = max(max_tilt_rad, robot.driver.true_object_tilts_rad()[0])
+    push = robot.driver.motion_status()
+    assert push.state is MotionState.SUCCEEDED, push.error
+    robot.driver.advance(0.5)
+    x, y = robot.driver.true_objects()[0].p_table_object
+    assert y > end_y_m  # carried ahead of the pusher's reference point, not passed over
+    assert x == pytest.approx(object_xy[0], abs=0.02)
+    assert max_tilt_rad < PUSH_MAX_TILT_RAD
+    assert robot.driver.true_object_tilts_rad()[0] < UPRIGHT_TILT_RAD

@@ -53,6 +53,10 @@ PAD_LATERAL_FRICTION = 1.2
 PAD_SPINNING_FRICTION = 0.02
 GRIPPER_MOUNT_MAX_FORCE_N = 5000.0
 FINGER_COUPLING_MAX_FORCE_N = 500.0
+# Arm links and gripper palm against the objects (product 0.4 with friction 0.8). PyBullet's default,
+# set explicitly because the push predictor (planning/predict.py PUSHER_FRICTION) must use the same.
+# Measured: 0.3 let swept objects slide along the arm and doubled the push prediction error.
+LINK_LATERAL_FRICTION = 0.5
 STAND_COLOUR = (0.35, 0.35, 0.35, 1.0)
 TABLE_COLOUR = (0.76, 0.6, 0.42, 1.0)
 OBJECT_COLOURS: dict[Colour, tuple[float, float, float, float]] = {
@@ -122,6 +126,7 @@ def build_world(client: int, config: RunConfig, scene: Scene) -> SceneBodies:
     stand = _build_stand(client, config)
     robot, arm_joints, forces, base_link, tool_link = _load_ur5(client, config)
     gripper, finger_joints, constraint = _attach_gripper(client, robot, tool_link)
+    _set_pusher_friction(client, robot, gripper, LINK_LATERAL_FRICTION)
     for link in range(-1, p.getNumJoints(robot, physicsClientId=client)):
         p.setCollisionFilterPair(robot, stand, link, -1, 0, physicsClientId=client)
         for g_link in range(-1, p.getNumJoints(gripper, physicsClientId=client)):
@@ -258,6 +263,13 @@ def _attach_gripper(client: int, robot: int, tool_link: int) -> tuple[int, tuple
         gear, gearRatio=-1.0, erp=0.2, maxForce=FINGER_COUPLING_MAX_FORCE_N, physicsClientId=client
     )
     return gripper, fingers, int(constraint)
+
+
+def _set_pusher_friction(client: int, robot: int, gripper: int, friction: float) -> None:
+    """Every arm link and the gripper palm: the surfaces that push. The finger links keep the pads'."""
+    for link in range(-1, p.getNumJoints(robot, physicsClientId=client)):
+        p.changeDynamics(robot, link, lateralFriction=friction, physicsClientId=client)
+    p.changeDynamics(gripper, -1, lateralFriction=friction, physicsClientId=client)
 
 
 def _spawn_cylinder(

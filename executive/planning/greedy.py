@@ -16,6 +16,7 @@ the lower object id wins.
 from __future__ import annotations
 
 import logging
+import math
 import time
 
 import numpy as np
@@ -44,6 +45,12 @@ PUSH_START_CLEARANCE_M = 0.02
 PUSH_START_GROWTH = 1.25
 PUSH_BACKOFF_STEP_M = 0.01
 PUSH_MAX_BACKOFF_M = 0.40  # 0.25 m left a quarter of pushes in 10-object scenes without a start
+
+# A push is not offered if it is predicted to leave any object closer than its radius plus this to a table
+# edge: the real arm carries objects a few cm past the prediction, and one that tips there rolls off
+# (n = 8, seed 1: predicted 1.7 cm inside the near edge, fell off it in PyBullet).
+EDGE_SAFETY_M = 0.03
+MOVED_M = 0.005  # objects the push is predicted to move less than this are left out of the edge check
 
 _KIND_RANK = {"pick": 0, "push": 1}
 
@@ -133,12 +140,20 @@ class GreedyPlanner:
                 scored.append(ScoredAction(push, after, after.heuristic()))
         return scored
 
-    def _usable(self, candidate: ScoredAction) -> bool:
+    def _usable(self, world: WorldState, candidate: ScoredAction) -> bool:
         action: Action = candidate.action
         if isinstance(action, PushAction):
-            fallen = objects_off_table(candidate.predicted, self._config.table)
+            table = self._config.table
+            margin_m = self._config.object_spec.radius_m + EDGE_SAFETY_M
+            moved = {
+                o.object_id
+                for o in candidate.predicted.objects
+                if math.dist(o.p_table_object, world.object(o.object_id).p_table_object) > MOVED_M
+            }
+            at_edge = set(objects_off_table(candidate.predicted, table, margin_m)) & moved
+            fallen = set(objects_off_table(candidate.predicted, table)) | at_edge
             if fallen:
-                log.debug("push of object %d drops %s off the table", action.object_id, fallen)
+                log.debug("push of object %d leaves %s at or over a table edge", action.object_id, fallen)
                 return False
         return self._feasibility.ok(action)
 
@@ -149,7 +164,7 @@ class GreedyPlanner:
         t0 = time.perf_counter()
         if world.all_sorted():
             raise PlanningError("every object is already in its goal region")
-        usable = tuple(c for c in self.candidates(world, rng, excluded) if self._usable(c))
+        usable = tuple(c for c in self.candidates(world, rng, excluded) if self._usable(world, c))
         if not usable:
             note = f" (excluded after failures: {sorted(excluded)})" if excluded else ""
             raise PlanningError(f"no feasible action for misplaced objects {world.misplaced()}{note}")

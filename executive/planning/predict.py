@@ -35,13 +35,16 @@ PUSHER_FRICTION = 0.5  # PyBullet's default lateral friction, which the robot li
 TORSION_LEVER_FRACTION = 2.0 / 3.0
 
 
-def objects_off_table(world: WorldState, table: TableConfig) -> tuple[int, ...]:
-    """Ids of objects whose centre is past a table edge (they fall)."""
+def objects_off_table(world: WorldState, table: TableConfig, margin_m: float = 0.0) -> tuple[int, ...]:
+    """Ids of objects whose centre is past a table edge (they fall), or within ``margin_m`` of one."""
     x_min, x_max, y_min, y_max = table.bounds()
     return tuple(
         o.object_id
         for o in world.objects
-        if not (x_min <= o.p_table_object[0] <= x_max and y_min <= o.p_table_object[1] <= y_max)
+        if not (
+            x_min + margin_m <= o.p_table_object[0] <= x_max - margin_m
+            and y_min + margin_m <= o.p_table_object[1] <= y_max - margin_m
+        )
     )
 
 
