@@ -87,7 +87,7 @@ class ScenarioConfig(_Strict):
 
     n_objects: int = Field(5, ge=1, le=20)
     object_area: Area = Area(centre_xy_m=(0.47, -0.15), size_xy_m=(0.35, 0.6))
-    goal_area: Area = Area(centre_xy_m=(0.40, 0.30), size_xy_m=(0.25, 0.4))
+    goal_area: Area = Area(centre_xy_m=(0.44, 0.30), size_xy_m=(0.22, 0.4))
     goal_radius_m: float = Field(0.10, gt=0)
     min_separation_m: float = Field(0.08, gt=0)
     objects: tuple[ObjectPlacement, ...] | None = None

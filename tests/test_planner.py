@@ -324,3 +324,19 @@ def test_pick_only_picks_only_misplaced_objects_in_a_seeded_order(planners: dict
     again = pick_only.plan(world, np.random.default_rng(7))
     assert again.chosen.action == pick_only.plan(world, np.random.default_rng(7)).chosen.action
     assert again.chosen.action.object_id == first_choice[7]
+
+
+def test_place_spots_stay_on_the_table_when_the_goal_overhangs_its_edge() -> None:
+    x_near = CONFIG.table.bounds()[0]
+    overhanging = GoalRegion(Colour.RED, (x_near + 0.03, 0.30), 0.10)  # most of it beyond the near edge
+    world = WorldState(
+        (ObjectState(0, Colour.RED, (0.50, -0.20)),),
+        (overhanging, GoalRegion(Colour.BLUE, (0.45, -0.30), 0.10)),
+    )
+    keyframes = KeyframeBuilder(CONFIG, T_table_base(CONFIG.mounting))
+    clearance = FingerClearance(keyframes, CONFIG.object_spec.radius_m)
+    for seed in range(10):
+        spot = sample_place_spot(world, 0, CONFIG, np.random.default_rng(seed), clearance)
+        assert spot is not None
+        assert spot.p_table[0] >= x_near + CONFIG.object_spec.radius_m + 0.02 - 1e-12
+        assert overhanging.contains(spot.p_table)

@@ -47,6 +47,9 @@ PLACE_TIERS = (
 REFERENCE_PLACE_TIERS = (PlaceTier(None, None, packed=False), *PLACE_TIERS)
 PLACE_SAMPLES_PER_TIER = 2048  # 512 missed the one small usable pocket of a crowded goal (tests)
 PACKING_SNUG_CAP_M = 0.05  # beyond this a neighbour does not make a spot any less snug
+# A placed object keeps at least this much table beyond its rim: a goal circle may reach past the near
+# edge, and an object released on the edge tips off it (seen in PyBullet, n = 8, seed 5).
+PLACE_EDGE_MARGIN_M = 0.02
 
 
 @dataclass(frozen=True)
@@ -74,13 +77,18 @@ def sample_place_spot(
     r = config.object_spec.radius_m
     padding = config.robot.place_padding_m
     others = _others(world, object_id)
+    inset_m = r + PLACE_EDGE_MARGIN_M
+    x_min, x_max, y_min, y_max = config.table.bounds()
+    on_table = (x_min + inset_m, x_max - inset_m, y_min + inset_m, y_max - inset_m)
     for tier in tiers:
         margin_m = padding if tier.boundary_margin_m is None else tier.boundary_margin_m
         extra_m = padding if tier.extra_gap_m is None else tier.extra_gap_m
         disc_radius_m = goal.radius_m - margin_m
         if disc_radius_m <= 0.0:
             continue
-        spot = _free_spot(goal, disc_radius_m, 2.0 * r + extra_m, others, tier.packed, clearance, rng)
+        spot = _free_spot(
+            goal, disc_radius_m, 2.0 * r + extra_m, others, on_table, tier.packed, clearance, rng
+        )
         if spot is not None:
             return spot
     return None
@@ -91,6 +99,7 @@ def _free_spot(
     disc_radius_m: float,
     min_gap_m: float,
     others: NDArray[np.float64],
+    on_table: tuple[float, float, float, float],
     packed: bool,
     clearance: FingerClearance,
     rng: np.random.Generator,
@@ -105,7 +114,11 @@ def _free_spot(
         nearest_m = np.full(len(points), np.inf)
     else:
         nearest_m = np.min(np.linalg.norm(points[:, None, :] - others[None, :, :], axis=2), axis=1)
-    free = nearest_m >= min_gap_m
+    x_min, x_max, y_min, y_max = on_table
+    inside = (
+        (points[:, 0] >= x_min) & (points[:, 0] <= x_max) & (points[:, 1] >= y_min) & (points[:, 1] <= y_max)
+    )
+    free = (nearest_m >= min_gap_m) & inside
     if not np.any(free):
         return None
     yaw_offset = np.full(len(points), np.nan)
