@@ -16,7 +16,13 @@ from executive.motion.generator import MotionGenerator
 from executive.motion.kinematics import UR5Kinematics
 from executive.planning.actions import PickPlaceAction, PlanningError, ToolPose
 from executive.planning.factory import make_planners
-from executive.planning.grasp import FINGERS, YAW_STEP_RAD, yaw_offsets_rad
+from executive.planning.grasp import (
+    FINGERS,
+    YAW_STEP_RAD,
+    FingerClearance,
+    misplaced_without_grasp,
+    yaw_offsets_rad,
+)
 from executive.planning.greedy import GreedyPlanner
 from executive.planning.keyframes import KeyframeBuilder
 from executive.planning.pick_only import PickOnlyPlanner
@@ -204,3 +210,17 @@ def test_placing_into_a_goal_holding_several_objects_keeps_the_fingers_clear(
     default = KeyframeBuilder(CONFIG, T_TABLE_BASE).pick_place(0, (0.50, -0.10), spot).keyframes.place
     assert _hits_any(default, inside)
     assert (T_TABLE_BASE @ action.keyframes.place.matrix())[:2, 3] == pytest.approx(spot)
+
+
+def test_misplaced_objects_boxed_in_by_neighbours_have_no_grasp() -> None:
+    keyframes = KeyframeBuilder(CONFIG, T_table_base(CONFIG.mounting))
+    clearance = FingerClearance(keyframes, CONFIG.object_spec.radius_m)
+    centre = (0.50, -0.20)
+    goals = (GoalRegion(Colour.RED, centre, 0.10), GoalRegion(Colour.BLUE, (0.40, 0.30), 0.10))
+    angles = np.arange(6) * math.pi / 3
+    ring = [(centre[0] + 0.07 * math.cos(a), centre[1] + 0.07 * math.sin(a)) for a in angles]
+    blue = ObjectState(0, Colour.BLUE, centre)  # misplaced, in the middle of the sorted red ones
+    reds = tuple(ObjectState(i + 1, Colour.RED, p) for i, p in enumerate(ring))
+    assert misplaced_without_grasp(WorldState((blue, *reds), goals), clearance) == (0,)
+    # With only the two opposite red ones left the fingers fit between them.
+    assert misplaced_without_grasp(WorldState((blue, *reds[::3]), goals), clearance) == ()

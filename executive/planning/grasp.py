@@ -17,6 +17,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from executive.planning.keyframes import KeyframeBuilder
+from executive.world import WorldState
 
 
 @dataclass(frozen=True)
@@ -43,7 +44,7 @@ class FingerGeometry:
 
 
 FINGERS = FingerGeometry()
-YAW_STEP_RAD = math.radians(7.5)
+YAW_STEP_RAD = math.radians(2.5)  # 7.5 deg missed the narrow gaps between objects a push has gathered
 
 
 def yaw_offsets_rad(step_rad: float = YAW_STEP_RAD) -> NDArray[np.float64]:
@@ -119,3 +120,14 @@ class FingerClearance:
         """The clear offset closest to the default yaw at ``p_table_xy``, or None when every yaw hits."""
         offset = float(self.first_clear(self.clear_offsets(np.array([p_table_xy]), others))[0])
         return None if math.isnan(offset) else offset
+
+
+def misplaced_without_grasp(world: WorldState, clearance: FingerClearance) -> tuple[int, ...]:
+    """Misplaced objects whose neighbours leave the open fingers no clear yaw: no pick can reach them."""
+    positions = {o.object_id: o.p_table_object for o in world.objects}
+    stuck = []
+    for object_id in world.misplaced():
+        others = np.array([p for i, p in positions.items() if i != object_id], dtype=float).reshape(-1, 2)
+        if clearance.best_offset_rad(positions[object_id], others) is None:
+            stuck.append(object_id)
+    return tuple(stuck)

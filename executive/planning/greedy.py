@@ -25,7 +25,7 @@ from numpy.typing import NDArray
 from executive.config import RunConfig
 from executive.planning.actions import Action, ActionKey, Plan, PlanningError, PushAction, ScoredAction
 from executive.planning.feasibility import FeasibilityCheck
-from executive.planning.grasp import FINGERS, FingerClearance
+from executive.planning.grasp import FINGERS, FingerClearance, misplaced_without_grasp
 from executive.planning.keyframes import KeyframeBuilder
 from executive.planning.placement import PLACE_TIERS, PlaceTier, pick_place_candidate
 from executive.planning.predict import PushPredictor, objects_off_table
@@ -140,7 +140,7 @@ class GreedyPlanner:
                 scored.append(ScoredAction(push, after, after.heuristic()))
         return scored
 
-    def _usable(self, world: WorldState, candidate: ScoredAction) -> bool:
+    def _usable(self, world: WorldState, candidate: ScoredAction, allow_boxing_in: bool = False) -> bool:
         action: Action = candidate.action
         if isinstance(action, PushAction):
             table = self._config.table
@@ -155,7 +155,16 @@ class GreedyPlanner:
             if fallen:
                 log.debug("push of object %d leaves %s at or over a table edge", action.object_id, fallen)
                 return False
+            # A push that gathers a misplaced object into a cluster can leave it where no pick reaches
+            # it and no push improves (n = 8, seed 2: two objects stranded among sorted ones).
+            boxed_in = (
+                () if allow_boxing_in else misplaced_without_grasp(candidate.predicted, self._clearance)
+            )
+            if boxed_in:
+                log.debug("push of object %d boxes in misplaced %s", action.object_id, boxed_in)
+                return False
         return self._feasibility.ok(action)
+
 
     def plan(
         self, world: WorldState, rng: np.random.Generator, excluded: frozenset[ActionKey] = frozenset()
@@ -164,7 +173,11 @@ class GreedyPlanner:
         t0 = time.perf_counter()
         if world.all_sorted():
             raise PlanningError("every object is already in its goal region")
-        usable = tuple(c for c in self.candidates(world, rng, excluded) if self._usable(world, c))
+        candidates = self.candidates(world, rng, excluded)
+        usable = tuple(c for c in candidates if self._usable(world, c))
+        if not usable:
+            # Every candidate would strand an object: a push that might still be undone beats stopping.
+            usable = tuple(c for c in candidates if self._usable(world, c, allow_boxing_in=True))
         if not usable:
             note = f" (excluded after failures: {sorted(excluded)})" if excluded else ""
             raise PlanningError(f"no feasible action for misplaced objects {world.misplaced()}{note}")
