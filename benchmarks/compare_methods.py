@@ -2,6 +2,7 @@
 
 Prints one row per (n, seed), the per-n means and the overall ratio of push-pick to pick robot time.
 Usage: python benchmarks/compare_methods.py --objects 4,6,8 --seeds 1-5 [--jobs 2] [--json PATH]
+       python benchmarks/compare_methods.py --from-json PATH   (report a saved run again)
 """
 
 from __future__ import annotations
@@ -41,16 +42,29 @@ def main() -> None:
     parser.add_argument("--objects", type=_range, default=_range("4,6,8"))
     parser.add_argument("--seeds", type=_range, default=_range("1-5"))
     parser.add_argument("--jobs", type=int, default=2)
-    parser.add_argument("--json", type=Path, dest="json_path")
+    parser.add_argument("--json", type=Path, dest="json_path", help="save every episode's summary here")
+    parser.add_argument("--from-json", type=Path, help="report the episodes saved by an earlier --json")
     args = parser.parse_args()
-    jobs = [(n, s, m) for n in args.objects for s in args.seeds for m in ("push-pick", "pick")]
-    with ProcessPoolExecutor(max_workers=args.jobs) as pool:
-        results = list(pool.map(_episode, jobs))
+    if args.from_json:
+        results = json.loads(args.from_json.read_text())
+        objects = sorted({r["objects"] for r in results})
+        seeds = sorted({r["seed"] for r in results})
+    else:
+        objects, seeds = args.objects, args.seeds
+        jobs = [(n, s, m) for n in objects for s in seeds for m in ("push-pick", "pick")]
+        with ProcessPoolExecutor(max_workers=args.jobs) as pool:
+            results = list(pool.map(_episode, jobs))
+    report(results, objects, seeds)
+    if args.json_path:
+        args.json_path.write_text(json.dumps(results, indent=2) + "\n")
+
+
+def report(results: list[dict[str, Any]], objects: list[int], seeds: list[int]) -> None:
     by_key = {(r["objects"], r["seed"], r["method"]): r for r in results}
     print(f"{'n':>3} {'seed':>4} {'push-pick s':>12} {'pick s':>8} {'ratio':>6}  pushes picks  sorted")
     ratios: dict[int, list[float]] = {}
-    for n in args.objects:
-        for seed in args.seeds:
+    for n in objects:
+        for seed in seeds:
             pp, pk = by_key[(n, seed, "push-pick")], by_key[(n, seed, "pick")]
             ratio = pp["robot_time_s"] / pk["robot_time_s"]
             ratios.setdefault(n, []).append(ratio)
@@ -60,18 +74,24 @@ def main() -> None:
                 f"{pp['sorted']}/{pk['sorted']}"
             )
     for n, values in ratios.items():
-        pp_mean = statistics.mean(by_key[(n, s, "push-pick")]["robot_time_s"] for s in args.seeds)
-        pk_mean = statistics.mean(by_key[(n, s, "pick")]["robot_time_s"] for s in args.seeds)
+        pp_mean = statistics.mean(by_key[(n, s, "push-pick")]["robot_time_s"] for s in seeds)
+        pk_mean = statistics.mean(by_key[(n, s, "pick")]["robot_time_s"] for s in seeds)
         print(
             f"n={n}: push-pick {pp_mean:.1f} s, pick {pk_mean:.1f} s, "
             f"ratio of means {pp_mean / pk_mean:.3f}, mean ratio {statistics.mean(values):.3f}"
         )
     total_pp = sum(r["robot_time_s"] for r in results if r["method"] == "push-pick")
     total_pk = sum(r["robot_time_s"] for r in results if r["method"] == "pick")
-    all_sorted = all(r["sorted"] for r in results)
-    print(f"overall ratio push-pick/pick: {total_pp / total_pk:.3f}; every episode sorted: {all_sorted}")
-    if args.json_path:
-        args.json_path.write_text(json.dumps(results, indent=2) + "\n")
+    n_sorted = {m: sum(r["sorted"] for r in results if r["method"] == m) for m in ("push-pick", "pick")}
+    print(f"overall ratio push-pick/pick: {total_pp / total_pk:.3f}")
+    both = [(n, s) for n in objects for s in seeds
+            if by_key[(n, s, "push-pick")]["sorted"] and by_key[(n, s, "pick")]["sorted"]]
+    if both:
+        pp = sum(by_key[(n, s, "push-pick")]["robot_time_s"] for n, s in both)
+        pk = sum(by_key[(n, s, "pick")]["robot_time_s"] for n, s in both)
+        print(f"ratio over the {len(both)} scenes both methods sorted: {pp / pk:.3f}")
+    total = len(objects) * len(seeds)
+    print(f"sorted: push-pick {n_sorted['push-pick']}/{total}, pick {n_sorted['pick']}/{total}")
 
 
 if __name__ == "__main__":
