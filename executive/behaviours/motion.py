@@ -8,7 +8,7 @@ at a time and polled; the driver does the moving, the tree only watches (and can
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, TypeVar
 
 import numpy as np
 from py_trees.common import Access, Status
@@ -17,10 +17,12 @@ from executive.behaviours.base import PLAN_KEY, ContextBehaviour
 from executive.drivers.protocol import DriverError, MotionState, MotionStatus
 from executive.geometry import Matrix4, invert
 from executive.motion.trajectory import JointTrajectory, JointVector, TrajectoryError
-from executive.planning.actions import PushAction
+from executive.planning.actions import PickPlaceAction, PushAction
 
 if TYPE_CHECKING:
     from executive.motion.generator import MotionGenerator
+
+ActionT = TypeVar("ActionT", PushAction, PickPlaceAction)
 
 # A step may take this much longer than planned (physics settling, gripper slower than rated, a slow
 # real controller) before it is cancelled: timeout_s = duration_s * TIMEOUT_FACTOR + TIMEOUT_MARGIN_S.
@@ -104,6 +106,17 @@ class MotionBehaviour(ContextBehaviour):
     def build_steps(self, chain: StepChain) -> None:
         """Append this behaviour's steps to ``chain``; raise StepError or TrajectoryError if it cannot."""
         raise NotImplementedError
+
+    def planned_action(self, action_type: type[ActionT]) -> ActionT:
+        """The blackboard plan's action, which must be of ``action_type`` (StepError otherwise)."""
+        plan = self.read_plan()
+        if plan is None:
+            raise StepError("no plan on the blackboard")
+        action = plan.chosen.action
+        if not isinstance(action, action_type):
+            expected = "push" if action_type is PushAction else "pick"
+            raise StepError(f"the plan is a {action.kind}, not a {expected}")
+        return action
 
     def step_timeout_s(self, step: Step) -> float:
         return step.duration_s * self.timeout_factor + TIMEOUT_MARGIN_S
@@ -225,13 +238,7 @@ class _PushPhase(MotionBehaviour):
         self._register(PLAN_KEY, Access.READ)
 
     def push_action(self) -> PushAction:
-        plan = self.read_plan()
-        if plan is None:
-            raise StepError("no plan on the blackboard")
-        action = plan.chosen.action
-        if not isinstance(action, PushAction):
-            raise StepError(f"the plan is a {action.kind}, not a push")
-        return action
+        return self.planned_action(PushAction)
 
 
 class Approach(_PushPhase):

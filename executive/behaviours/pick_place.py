@@ -11,7 +11,6 @@ from executive.behaviours.motion import (
     MotionBehaviour,
     Step,
     StepChain,
-    StepError,
 )
 from executive.planning.actions import PickPlaceAction
 
@@ -31,13 +30,7 @@ class PickAndPlace(MotionBehaviour):
         self.gripper_known_open = False
 
     def build_steps(self, chain: StepChain) -> None:
-        plan = self.read_plan()
-        if plan is None:
-            raise StepError("no plan on the blackboard")
-        action = plan.chosen.action
-        if not isinstance(action, PickPlaceAction):
-            raise StepError(f"the plan is a {action.kind}, not a pick")
-        keyframes = action.keyframes
+        keyframes = self.planned_action(PickPlaceAction).keyframes
         if not self.gripper_known_open:
             chain.gripper("open gripper", close=False)
         chain.pose("to pregrasp", keyframes.pregrasp.matrix())
