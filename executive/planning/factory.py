@@ -6,9 +6,10 @@ import numpy as np
 
 from executive.config import RunConfig
 from executive.geometry import Matrix4
+from executive.motion.collision import ArmGeometry
 from executive.motion.generator import MotionGenerator
 from executive.planning.actions import Planner
-from executive.planning.feasibility import ReachabilityCheck
+from executive.planning.feasibility import ReachabilityCheck, TableClearance
 from executive.planning.grasp import FingerClearance
 from executive.planning.greedy import GreedyPlanner
 from executive.planning.keyframes import KeyframeBuilder
@@ -27,7 +28,8 @@ def make_planners(config: RunConfig, T_table_base: Matrix4, motion: MotionGenera
         R_base_tool_home=T_base_tool_home[:3, :3],
         p_base_tool_home=(float(p_home[0]), float(p_home[1]), float(p_home[2])),
     )
-    feasibility = ReachabilityCheck(motion, home, config.robot.push_posture_joints_rad)
+    table = TableClearance(ArmGeometry(), T_table_base, config.table)
+    feasibility = ReachabilityCheck(motion, home, config.robot.push_posture_joints_rad, table)
     clearance = FingerClearance(keyframes, config.object_spec.radius_m)
     return {
         "greedy": GreedyPlanner(keyframes, PushPredictor(config), feasibility, config, clearance=clearance),

@@ -2,8 +2,11 @@
 
 IK is solved keyframe by keyframe, each seeded from the previous solution (the first from home), so a
 pose reachable only on another branch, or a push line that the wrist cannot follow without flipping,
-fails here rather than halfway through the motion. Nothing is cached between calls: the answer
-depends only on the action and the home joints. Collisions are not checked yet.
+fails here rather than halfway through the motion. With a :class:`TableClearance`, every keyframe
+solution and points along every joint move (home to the first keyframe, between keyframes reached by
+joint moves, and back home; ruckig's phase-synchronised moves are straight lines in joint space) must
+keep the arm's collision geometry off the table. Nothing is cached between calls: the answer depends
+only on the action and the home joints. Objects and self-collision are not checked yet.
 """
 
 from __future__ import annotations
@@ -13,6 +16,9 @@ from typing import Protocol
 
 import numpy as np
 
+from executive.config import TableConfig
+from executive.geometry import Matrix4
+from executive.motion.collision import ArmGeometry
 from executive.motion.generator import MotionGenerator
 from executive.motion.trajectory import JointVector, TrajectoryError
 from executive.planning.actions import Action, PickPlaceAction, PushAction, ToolPose
@@ -23,6 +29,43 @@ PUSH_LINE_SAMPLES = 5  # intermediate points checked between push start and push
 # Between consecutive samples of a straight line the joints move smoothly; a larger change means the
 # IK jumped to another solution (the wrist flipping), which the linear move could not follow.
 MAX_JOINT_JUMP_RAD = 1.0
+TABLE_CLEARANCE_M = 0.005  # collision geometry over the table must stay this far above its top
+JOINT_MOVE_SAMPLES = 8  # configurations checked inside each joint move
+
+
+class TableClearance:
+    """How low the arm reaches over the table, from its collision geometry (not the tool point)."""
+
+    def __init__(
+        self,
+        geometry: ArmGeometry,
+        T_table_base: Matrix4,
+        table: TableConfig,
+        clearance_m: float = TABLE_CLEARANCE_M,
+    ) -> None:
+        self._geometry = geometry
+        self._T_table_base = np.asarray(T_table_base, dtype=np.float64)
+        self._bounds = table.bounds()
+        self.clearance_m = clearance_m
+
+    def lowest(self, q: JointVector) -> tuple[float, str]:
+        """Lowest height above the table top of any collision point over the table, and its link."""
+        x_min, x_max, y_min, y_max = self._bounds
+        R, t = self._T_table_base[:3, :3], self._T_table_base[:3, 3]
+        lowest, where = float("inf"), ""
+        for name, points_base in self._geometry.points_base(q).items():
+            p = points_base @ R.T + t
+            over = (p[:, 0] >= x_min) & (p[:, 0] <= x_max) & (p[:, 1] >= y_min) & (p[:, 1] <= y_max)
+            if np.any(over):
+                z = float(np.min(p[over, 2]))
+                if z < lowest:
+                    lowest, where = z, name
+        return lowest, where
+
+    def check(self, q: JointVector, where: str) -> None:
+        z, link = self.lowest(q)
+        if z < self.clearance_m:
+            raise TrajectoryError(f"{link} {z:.3f} m above the table top at {where}")
 
 
 class FeasibilityCheck(Protocol):
@@ -75,26 +118,44 @@ class ReachabilityCheck:
         motion: MotionGenerator,
         home_joints: JointVector | tuple[float, ...],
         push_seed_joints: JointVector | tuple[float, ...] | None = None,
+        table: TableClearance | None = None,
     ) -> None:
         self._kinematics = motion.kinematics
         self._home = np.asarray(home_joints, dtype=np.float64)
         seed = home_joints if push_seed_joints is None else push_seed_joints
         self._push_seed = np.asarray(seed, dtype=np.float64)
+        self._table = table
 
     def solve(self, action: Action) -> tuple[JointVector, ...]:
         """Joint solutions along the chain; raises TrajectoryError (UnreachableError) when infeasible."""
-        q = self._push_seed if isinstance(action, PushAction) else self._home
+        seed = self._push_seed if isinstance(action, PushAction) else self._home
+        q_arm = self._home  # where the arm is: every action starts (and ends) at home
         solutions: list[JointVector] = []
         for pose, linear in keyframe_chain(action):
-            q_next = self._kinematics.ik(pose.matrix(), q)
-            jump = float(np.max(np.abs(q_next - q)))
+            q_next = self._kinematics.ik(pose.matrix(), seed)
+            jump = float(np.max(np.abs(q_next - seed)))
             if linear and jump > MAX_JOINT_JUMP_RAD:
                 raise TrajectoryError(
                     f"joint jump of {jump:.2f} rad on a straight segment to p_base={pose.p_base_tool}"
                 )
+            if not linear:
+                self._check_joint_move(q_arm, q_next, f"the joint move to p_base={pose.p_base_tool}")
+            self._check(q_next, f"p_base={pose.p_base_tool}")
             solutions.append(q_next)
-            q = q_next
+            seed = q_arm = q_next
+        self._check_joint_move(q_arm, self._home, "the joint move home")
         return tuple(solutions)
+
+    def _check(self, q: JointVector, where: str) -> None:
+        if self._table is not None:
+            self._table.check(q, where)
+
+    def _check_joint_move(self, q_from: JointVector, q_to: JointVector, where: str) -> None:
+        if self._table is None:
+            return
+        for i in range(1, JOINT_MOVE_SAMPLES + 1):
+            fraction = i / (JOINT_MOVE_SAMPLES + 1)
+            self._table.check((1.0 - fraction) * q_from + fraction * q_to, where)
 
     def ok(self, action: Action) -> bool:
         try:

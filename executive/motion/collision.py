@@ -1,0 +1,87 @@
+"""The arm's collision geometry as points: the URDF's collision meshes plus the gripper's box.
+
+Used to keep every planned configuration off the table before anything moves (the PyBullet driver
+otherwise finds out by driving a wrist into it). The meshes come from the same example-robot-data URDF
+that kinematics and PyBullet load; the gripper is not in that URDF, so its bounding box (the palm and the
+open fingers of executive/drivers/assets/gripper_2f85.urdf) is added on tool0.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import pinocchio as pin
+from numpy.typing import NDArray
+
+from executive.motion.kinematics import ur5_mesh_search_dir, ur5_urdf_path
+from executive.motion.trajectory import JointVector
+
+
+@dataclass(frozen=True)
+class GripperBox:
+    """Bounding box of the gripper in the tool0 frame (closing along y, pointing along z)."""
+
+    half_x_m: float = 0.03  # the palm; the fingers are narrower
+    half_y_m: float = 0.0565  # outer faces of the open fingers
+    length_m: float = 0.16  # fingertips
+
+    def corners_tool(self) -> NDArray[np.float64]:
+        return np.array(
+            [
+                (sx * self.half_x_m, sy * self.half_y_m, z)
+                for sx in (-1.0, 1.0)
+                for sy in (-1.0, 1.0)
+                for z in (0.0, self.length_m)
+            ]
+        )
+
+
+GRIPPER_BOX = GripperBox()
+
+
+def _vertices(obj: pin.GeometryObject) -> NDArray[np.float64]:
+    """Vertices of a mesh, or the corners of a box (the URDF's tiny ee_link box)."""
+    geometry = obj.geometry
+    if hasattr(geometry, "vertices"):
+        return np.asarray(geometry.vertices(), dtype=np.float64)
+    if hasattr(geometry, "halfSide"):
+        h = np.asarray(geometry.halfSide, dtype=np.float64)
+        signs = [(sx, sy, sz) for sx in (-1, 1) for sy in (-1, 1) for sz in (-1, 1)]
+        return np.array(signs, dtype=np.float64) * h
+    raise TypeError(f"{obj.name}: unsupported collision geometry {type(geometry).__name__}")
+
+
+class ArmGeometry:
+    """All collision vertices of the arm's links (and the gripper box) for a joint configuration."""
+
+    def __init__(self, gripper: GripperBox = GRIPPER_BOX, tool_frame: str = "tool0") -> None:
+        urdf = str(ur5_urdf_path())
+        self._model = pin.buildModelFromUrdf(urdf)
+        self._data = self._model.createData()
+        self._geometry = pin.buildGeomFromUrdf(
+            self._model, urdf, pin.GeometryType.COLLISION, package_dirs=[str(ur5_mesh_search_dir())]
+        )
+        self._geometry_data = pin.GeometryData(self._geometry)
+        self._tool_id = int(self._model.getFrameId(tool_frame))
+        self._vertices: list[NDArray[np.float64]] = []
+        self.link_names: list[str] = []
+        for obj in self._geometry.geometryObjects:
+            self._vertices.append(_vertices(obj))
+            self.link_names.append(str(self._model.frames[obj.parentFrame].name))
+        self._gripper_tool = gripper.corners_tool()
+
+    def points_base(self, q: JointVector) -> dict[str, NDArray[np.float64]]:
+        """Collision vertices in the base frame, by link name ("gripper" for the gripper box)."""
+        q = np.asarray(q, dtype=np.float64)
+        pin.forwardKinematics(self._model, self._data, q)
+        pin.updateGeometryPlacements(self._model, self._data, self._geometry, self._geometry_data)
+        points: dict[str, NDArray[np.float64]] = {}
+        for index, (name, vertices) in enumerate(zip(self.link_names, self._vertices, strict=True)):
+            placement = self._geometry_data.oMg[index]
+            points[name] = vertices @ np.asarray(placement.rotation).T + np.asarray(placement.translation)
+        T_base_tool = pin.updateFramePlacement(self._model, self._data, self._tool_id)
+        points["gripper"] = self._gripper_tool @ np.asarray(T_base_tool.rotation).T + np.asarray(
+            T_base_tool.translation
+        )
+        return points
