@@ -3,6 +3,6 @@
 set -euo pipefail
 cd "$(dirname "$0")/.."
 bash scripts/bootstrap.sh
-.venv/bin/ruff check executive tests benchmarks
-.venv/bin/mypy executive
+.venv/bin/ruff check executive tests benchmarks scripts
+.venv/bin/mypy executive scripts/render_push_posture.py
 exec .venv/bin/pytest -q "$@"
