@@ -150,6 +150,14 @@ class RobotConfig(_Strict):
 CARRY_CLEARANCE_M = 0.02
 
 
+class PredictionConfig(_Strict):
+    """The push predictor's model (see docs/push_calibration.md)."""
+
+    model_path: Path | None = Field(
+        None, description="push model JSON from `executive calibrate-push`; None: the packaged fit"
+    )
+
+
 class RunConfig(_Strict):
     """Top level of a config file."""
 
@@ -166,6 +174,7 @@ class RunConfig(_Strict):
     object_spec: ObjectSpec = ObjectSpec()
     scenario: ScenarioConfig = ScenarioConfig()
     robot: RobotConfig = RobotConfig()
+    prediction: PredictionConfig = PredictionConfig()
 
     @model_validator(mode="after")
     def _carry_clears_the_objects(self) -> RunConfig:

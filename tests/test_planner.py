@@ -12,14 +12,13 @@ from executive.geometry import Matrix4, rotation_error
 from executive.motion.generator import MotionGenerator
 from executive.motion.kinematics import UR5Kinematics
 from executive.planning.actions import PickPlaceAction, Plan, PlanningError, PushAction
-from executive.planning.factory import make_planners
+from executive.planning.factory import make_planners, make_push_model
 from executive.planning.feasibility import ReachabilityCheck
-from executive.planning.grasp import FINGERS, FingerClearance
-from executive.planning.greedy import GreedyPlanner, push_line
-from executive.planning.keyframes import PUSHER, KeyframeBuilder
+from executive.planning.grasp import FingerClearance
+from executive.planning.greedy import GreedyPlanner
+from executive.planning.keyframes import KeyframeBuilder
 from executive.planning.pick_only import PickOnlyPlanner
 from executive.planning.placement import PLACE_TIERS, REFERENCE_PLACE_TIERS, sample_place_spot
-from executive.planning.predict import PushPredictor
 from executive.scenario import T_table_base
 from executive.world import Colour, GoalRegion, ObjectState, WorldState
 
@@ -67,9 +66,9 @@ def test_push_keyframes_hold_the_tool_horizontal_broadside_and_facing_outward() 
     z_tool, x_tool = start[:3, 2], start[:3, 0]
     assert z_tool == pytest.approx([1.0, 0.0, 0.0], abs=1e-9)  # perpendicular to +y, away from the base
     assert x_tool == pytest.approx([0.0, 0.0, -1.0], abs=1e-9)
-    # tool0 sits behind the pusher reference point along tool z, at the push height.
-    assert start[:3, 3] == pytest.approx([0.45 - PUSHER.tool0_behind_reference_m, -0.20, robot.push_height_m])
-    assert end[:3, 3] == pytest.approx([0.45 - PUSHER.tool0_behind_reference_m, 0.20, robot.push_height_m])
+    # tool0 travels the push line at the push height.
+    assert start[:3, 3] == pytest.approx([0.45, -0.20, robot.push_height_m])
+    assert end[:3, 3] == pytest.approx([0.45, 0.20, robot.push_height_m])
     assert _T_table(k.approach.matrix())[2, 3] == pytest.approx(robot.approach_height_m)
     assert _T_table(k.retract.matrix())[2, 3] == pytest.approx(robot.push_height_m + robot.retract_lift_m)
     assert _T_table(k.approach.matrix())[:2, 3] == pytest.approx(start[:2, 3])
@@ -120,19 +119,6 @@ def test_grasp_yaw_at_the_home_position_is_the_home_orientation(motion: MotionGe
     yaw = math.atan2(far[1, 0], far[0, 0])
     home_yaw = math.atan2(T_base_home[1, 0], T_base_home[0, 0])
     assert yaw - radial_angle == pytest.approx(home_yaw - home_angle, abs=2e-3)
-
-
-def test_push_start_keeps_the_open_fingers_off_a_neighbour() -> None:
-    """Seen in PyBullet: the bar model cleared a disc that the open fingers (along the push) landed on."""
-    kb = KeyframeBuilder(CONFIG, T_TABLE_BASE)
-    first_start_y = -0.10 - (R + PUSHER.width_m / 2) - 0.02  # contact plus PUSH_START_CLEARANCE_M
-    neighbour = (0.45 + 0.12, first_start_y - 0.088)  # 0.055 m beyond the bar's face, near its outer end
-    world = _world((Colour.RED, (0.45, -0.10)), (Colour.BLUE, neighbour))
-    line = push_line(world, 0, CONFIG, kb)
-    assert line is not None
-    (sx, sy), (ex, ey) = line
-    assert sx == pytest.approx(0.45) and ex == pytest.approx(0.45) and ey > sy  # straight at the goal
-    assert abs(neighbour[1] - sy) >= FINGERS.outer_m + R
 
 
 # --- feasibility ------------------------------------------------------------------------------------
@@ -294,7 +280,8 @@ def test_greedy_raises_when_nothing_is_reachable(motion: MotionGenerator) -> Non
     far_goals = (GoalRegion(Colour.RED, (1.3, 0.3), 0.1), GoalRegion(Colour.BLUE, (1.3, -0.3), 0.1))
     world = WorldState((ObjectState(0, Colour.RED, (0.45, -0.1)),), far_goals)
     check = ReachabilityCheck(motion, HOME, CONFIG.robot.push_posture_joints_rad)
-    greedy = GreedyPlanner(kb, PushPredictor(CONFIG), check, CONFIG)
+    model = make_push_model(CONFIG, T_TABLE_BASE, motion.kinematics, kb)
+    greedy = GreedyPlanner(kb, model.predictor, check, CONFIG, model.lines)
     with pytest.raises(PlanningError, match="no feasible action"):
         greedy.plan(world, np.random.default_rng(0))
 
@@ -340,3 +327,36 @@ def test_place_spots_stay_on_the_table_when_the_goal_overhangs_its_edge() -> Non
         assert spot is not None
         assert spot.p_table[0] >= x_near + CONFIG.object_spec.radius_m + 0.02 - 1e-12
         assert overhanging.contains(spot.p_table)
+
+
+def test_reachability_checks_self_collision_at_every_keyframe_and_along_joint_moves(
+    motion: MotionGenerator,
+) -> None:
+    """Every configuration the action passes through goes to the self-collision check; a refusal there
+    makes the action infeasible."""
+    from executive.motion.self_collision import SelfCollision
+    from executive.motion.trajectory import TrajectoryError
+
+    class Recording(SelfCollision):
+        def __init__(self, refuse_at: int | None = None) -> None:
+            super().__init__()
+            self.seen: list[str] = []
+            self._refuse_at = refuse_at
+
+        def check(self, q: object, where: str) -> None:
+            self.seen.append(where)
+            if self._refuse_at is not None and len(self.seen) > self._refuse_at:
+                raise TrajectoryError(f"self-collision forearm_link/gripper at {where}")
+            super().check(q, where)  # type: ignore[arg-type]
+
+    kb = KeyframeBuilder(CONFIG, T_TABLE_BASE)
+    pick = kb.pick_place(0, (0.50, -0.10), (0.40, 0.30))
+    recording = Recording()
+    check = ReachabilityCheck(motion, HOME, CONFIG.robot.push_posture_joints_rad, self_collision=recording)
+    assert check.ok(pick)
+    assert sum("joint move" in w for w in recording.seen) >= 3 * 8  # home->pregrasp, ->preplace, ->home
+    assert len([w for w in recording.seen if w.startswith("p_base")]) == 6  # each keyframe solution
+    refusing = Recording(refuse_at=10)
+    assert not ReachabilityCheck(
+        motion, HOME, CONFIG.robot.push_posture_joints_rad, self_collision=refusing
+    ).ok(pick)

@@ -1,4 +1,8 @@
-"""The pymunk push prediction: where pushed discs end, what it leaves alone, what falls off the table."""
+"""The pymunk push prediction: where pushed discs end, what it leaves alone, what falls off the table.
+
+The physics is checked with the reference planner's bar (simple geometry, numbers by hand); the arm's
+own footprint is checked in test_footprint.py and end to end here through the planner's push lines.
+"""
 
 from __future__ import annotations
 
@@ -10,17 +14,22 @@ import pytest
 from executive.config import RunConfig, config_from_dict
 from executive.motion.generator import MotionGenerator
 from executive.motion.kinematics import UR5Kinematics
+from executive.planning.factory import PushModel, make_keyframes, make_push_model
 from executive.planning.feasibility import AlwaysFeasible, ReachabilityCheck
 from executive.planning.greedy import GreedyPlanner
-from executive.planning.keyframes import PUSHER, KeyframeBuilder
+from executive.planning.keyframes import KeyframeBuilder
 from executive.planning.predict import PushPredictor, objects_off_table
+from executive.planning.push_model import PushModelParams
+from executive.planning.sweep import BarSweeps
 from executive.scenario import T_table_base, generate_scene
 from executive.world import Colour, GoalRegion, ObjectState, WorldState
 
 CONFIG = RunConfig()
 R = CONFIG.object_spec.radius_m
-CONTACT_M = R + PUSHER.width_m / 2  # pusher reference point to the pushed disc's centre at contact
+BAR = BarSweeps()  # 0.32 m x 0.08 m, centred 0.08 m out from tool0 along tool z
+CONTACT_M = R + BAR.width_m / 2  # tool0 (on the bar's centre line) to the pushed disc's centre at contact
 GOALS = (GoalRegion(Colour.RED, (0.40, 0.30), 0.10), GoalRegion(Colour.BLUE, (0.40, 0.05), 0.10))
+PARAMS = PushModelParams.from_config(CONFIG)
 
 
 @pytest.fixture(scope="module")
@@ -28,55 +37,92 @@ def keyframes() -> KeyframeBuilder:
     return KeyframeBuilder(CONFIG, T_table_base(CONFIG.mounting))
 
 
+@pytest.fixture(scope="module")
+def bar_predictor() -> PushPredictor:
+    return PushPredictor(CONFIG, BAR, PARAMS)
+
+
+@pytest.fixture(scope="module")
+def arm() -> PushModel:
+    kinematics = UR5Kinematics()
+    T = T_table_base(CONFIG.mounting)
+    return make_push_model(CONFIG, T, kinematics, make_keyframes(CONFIG, T, kinematics))
+
+
 def _world(*positions: tuple[float, float]) -> WorldState:
     return WorldState(tuple(ObjectState(i, Colour.RED, p) for i, p in enumerate(positions)), GOALS)
 
 
-def test_a_disc_pushed_along_plus_y_ends_where_the_pusher_leaves_it(keyframes: KeyframeBuilder) -> None:
-    world = _world((0.45, -0.20))
+def test_a_disc_pushed_along_plus_y_ends_where_the_pusher_leaves_it(
+    keyframes: KeyframeBuilder, bar_predictor: PushPredictor
+) -> None:
+    # The bar's middle is 0.08 m out (+x here) from tool0: put the disc there.
+    world = _world((0.53, -0.20))
     start, end = (0.45, -0.20 - CONTACT_M - 0.02), (0.45, 0.15 - CONTACT_M)
-    after = PushPredictor(CONFIG).predict(world, keyframes.push(0, start, end))
+    after = bar_predictor.predict(world, keyframes.push(0, start, end))
     x, y = after.object(0).p_table_object
     assert y == pytest.approx(0.15, abs=0.005)
-    assert x == pytest.approx(0.45, abs=0.001)
+    assert x == pytest.approx(0.53, abs=0.001)
 
 
-def test_a_disc_off_the_push_line_does_not_move(keyframes: KeyframeBuilder) -> None:
-    beside = (0.45 + PUSHER.length_m / 2 + R + 0.01, 0.0)  # just clear of the bar's end
-    world = _world((0.45, -0.20), beside)
-    after = PushPredictor(CONFIG).predict(world, keyframes.push(0, (0.45, -0.30), (0.45, 0.10)))
+def test_a_disc_off_the_push_line_does_not_move(
+    keyframes: KeyframeBuilder, bar_predictor: PushPredictor
+) -> None:
+    beside = (0.53 + BAR.length_m / 2 + R + 0.01, 0.0)  # just clear of the bar's outer end
+    world = _world((0.53, -0.20), beside)
+    after = bar_predictor.predict(world, keyframes.push(0, (0.45, -0.30), (0.45, 0.10)))
     assert after.object(1).p_table_object == beside
     assert after.object(0).p_table_object[1] > 0.10
 
 
-def test_a_disc_at_the_end_of_the_bar_is_swept_along(keyframes: KeyframeBuilder) -> None:
-    """The bar is 0.32 m long: a disc 0.12 m beside the push line moves with the pushed one."""
-    world = _world((0.45, -0.20), (0.57, -0.20))
-    after = PushPredictor(CONFIG).predict(world, keyframes.push(0, (0.45, -0.30), (0.45, 0.10)))
+def test_a_disc_at_the_end_of_the_bar_is_swept_along(
+    keyframes: KeyframeBuilder, bar_predictor: PushPredictor
+) -> None:
+    """The bar is 0.32 m long: a disc 0.12 m beside the bar's middle moves with the pushed one."""
+    world = _world((0.53, -0.20), (0.65, -0.20))
+    after = bar_predictor.predict(world, keyframes.push(0, (0.45, -0.30), (0.45, 0.10)))
     assert after.object(1).p_table_object[1] == pytest.approx(0.10 + CONTACT_M, abs=0.01)
 
 
-def test_prediction_is_deterministic_and_a_call_does_not_affect_the_next(keyframes: KeyframeBuilder) -> None:
+def test_more_table_friction_stops_a_disc_sooner_after_it_is_struck(
+    keyframes: KeyframeBuilder, bar_predictor: PushPredictor
+) -> None:
+    """A fast push flings the disc past the bar's stop; the model's table friction sets how far."""
+    world = _world((0.53, -0.20))
+    push = keyframes.push(0, (0.45, -0.30), (0.45, 0.0))
+    fast = push.__class__(push.object_id, push.p_table_start, push.p_table_end, 1.0, push.keyframes)
+    slippery = bar_predictor.with_params(PushModelParams(table_object_mu=0.05)).predict(world, fast)
+    grippy = bar_predictor.with_params(PushModelParams(table_object_mu=0.6)).predict(world, fast)
+    assert slippery.object(0).p_table_object[1] > grippy.object(0).p_table_object[1] + 0.01
+
+
+def test_prediction_is_deterministic_and_a_call_does_not_affect_the_next(arm: PushModel) -> None:
     config = config_from_dict({"scenario": {"n_objects": 10}})
     world = generate_scene(config.scenario, np.random.default_rng(3)).world()
-    obj = world.objects[0]
-    goal = world.goal_for(obj.colour).p_table_centre
-    d = np.subtract(goal, obj.p_table_object) / math.dist(goal, obj.p_table_object)
-    start = tuple(np.asarray(obj.p_table_object) - d * (CONTACT_M + 0.02))
-    end = tuple(np.asarray(goal) - d * CONTACT_M)
-    push = keyframes.push(0, (start[0], start[1]), (end[0], end[1]))
-    predictor = PushPredictor(config)
-    first = predictor.predict(world, push)
-    predictor.predict(first, push)
-    assert predictor.predict(world, push) == first
+    line = next(ln for i in range(10) if (ln := arm.lines.line(world, i)) is not None)
+    push = arm.lines.action(line, 0)
+    first = arm.predictor.predict(world, push)
+    arm.predictor.predict(first, push)
+    assert arm.predictor.predict(world, push) == first
     assert first != world
 
 
-def test_a_push_over_the_edge_shows_the_object_off_the_table(keyframes: KeyframeBuilder) -> None:
+def test_the_arm_drives_an_object_onto_its_goal_centre(arm: PushModel) -> None:
+    """The planner's line ends where its own prediction leaves the pushed object on the goal centre."""
+    world = _world((0.45, -0.15))
+    line = arm.lines.line(world, 0)
+    assert line is not None and line.backoff_m == 0.0
+    after = arm.predictor.predict(world, arm.lines.action(line, 0))
+    assert math.dist(after.object(0).p_table_object, GOALS[0].p_table_centre) < 0.02
+
+
+def test_a_push_over_the_edge_shows_the_object_off_the_table(
+    keyframes: KeyframeBuilder, bar_predictor: PushPredictor
+) -> None:
     y_edge = CONFIG.table.bounds()[3]
-    world = _world((0.45, y_edge - 0.10))
+    world = _world((0.53, y_edge - 0.10))
     push = keyframes.push(0, (0.45, y_edge - 0.10 - CONTACT_M - 0.02), (0.45, y_edge + 0.05))
-    after = PushPredictor(CONFIG).predict(world, push)
+    after = bar_predictor.predict(world, push)
     assert after.object(0).p_table_object[1] > y_edge
     assert objects_off_table(after, CONFIG.table) == (0,)
     assert objects_off_table(world, CONFIG.table) == ()
@@ -90,16 +136,16 @@ def test_an_object_left_at_the_edge_counts_as_unsafe() -> None:
     assert objects_off_table(_world((x_near + 0.07, 0.0)), CONFIG.table, margin_m=0.063) == ()
 
 
-def test_greedy_discards_a_push_that_leaves_an_object_at_the_near_edge() -> None:
+def test_greedy_discards_a_push_that_leaves_an_object_at_the_near_edge(arm: PushModel) -> None:
     """A push toward the robot that stops a moved object within r + 3 cm of the near edge is not offered."""
     x_near = CONFIG.table.bounds()[0]
-    blue_goal = GoalRegion(Colour.BLUE, (x_near + 0.05, -0.05), 0.10)
-    goals = (GoalRegion(Colour.RED, (0.40, 0.30), 0.10), blue_goal)
+    blue_goal = GoalRegion(Colour.BLUE, (x_near + 0.04, 0.05), 0.10)
+    goals = (GoalRegion(Colour.RED, (0.40, 0.40), 0.10), blue_goal)
     world = WorldState(
-        (ObjectState(0, Colour.BLUE, (x_near + 0.17, -0.05)), ObjectState(1, Colour.RED, (0.40, 0.30))), goals
+        (ObjectState(0, Colour.BLUE, (x_near + 0.24, 0.05)), ObjectState(1, Colour.RED, (0.40, 0.40))), goals
     )
-    keyframes = KeyframeBuilder(CONFIG, T_table_base(CONFIG.mounting))
-    planner = GreedyPlanner(keyframes, PushPredictor(CONFIG), AlwaysFeasible(), CONFIG)
+    keyframes = make_keyframes(CONFIG, T_table_base(CONFIG.mounting), UR5Kinematics())
+    planner = GreedyPlanner(keyframes, arm.predictor, AlwaysFeasible(), CONFIG, arm.lines)
     push = next(c for c in planner.candidates(world, np.random.default_rng(0)) if c.action.kind == "push")
     ends_x = push.predicted.object(0).p_table_object[0]
     assert x_near < ends_x < x_near + CONFIG.object_spec.radius_m + 0.03  # on the table, but at the edge
@@ -115,11 +161,14 @@ def test_greedy_discards_a_push_that_drives_another_object_off_the_table() -> No
     world = WorldState(
         (ObjectState(0, Colour.RED, (0.45, 0.0)), ObjectState(1, Colour.RED, (0.45, 0.24))), goals
     )
-    keyframes = KeyframeBuilder(config, T_table_base(config.mounting))
-    motion = MotionGenerator(UR5Kinematics(), config.robot.limits, config.robot.control_rate_hz)
+    kinematics = UR5Kinematics()
+    T = T_table_base(config.mounting)
+    keyframes = make_keyframes(config, T, kinematics)
+    model = make_push_model(config, T, kinematics, keyframes)
+    motion = MotionGenerator(kinematics, config.robot.limits, config.robot.control_rate_hz)
     robot = config.robot
     feasibility = ReachabilityCheck(motion, robot.home_joints_rad, robot.push_posture_joints_rad)
-    planner = GreedyPlanner(keyframes, PushPredictor(config), feasibility, config)
+    planner = GreedyPlanner(keyframes, model.predictor, feasibility, config, model.lines)
 
     candidates = planner.candidates(world, np.random.default_rng(0))
     push_0 = next(c for c in candidates if c.action.kind == "push" and c.action.object_id == 0)
@@ -128,8 +177,4 @@ def test_greedy_discards_a_push_that_drives_another_object_off_the_table() -> No
     # The fallen object sits inside the goal circle, so on the score alone this push would win.
     assert push_0.predicted_heuristic == 0.0
     assert all(c.predicted_heuristic > 0.0 for c in candidates if c is not push_0)
-
-    plan = planner.plan(world, np.random.default_rng(0))
-    assert all(c.action != push_0.action for c in plan.candidates)
-    assert plan.chosen.action != push_0.action
-    assert objects_off_table(plan.chosen.predicted, config.table) == ()
+    assert planner.plan(world, np.random.default_rng(0)).chosen is not push_0

@@ -19,6 +19,7 @@ from executive.geometry import Matrix4, frame_from_axes, invert, make_transform
 from executive.motion.generator import MotionGenerator
 from executive.motion.kinematics import UR5Kinematics
 from executive.motion.trajectory import JointTrajectory
+from executive.planning.factory import make_keyframes, make_push_model
 from executive.planning.keyframes import KeyframeBuilder
 from executive.scenario import Scene, T_table_base, generate_scene
 from executive.world import Colour
@@ -34,9 +35,11 @@ UPRIGHT_TILT_RAD = 0.05
 PUSH_MAX_TILT_RAD = 0.1
 
 
-def _config(*objects_xy: tuple[float, float], n_objects: int = 5) -> RunConfig:
+def _config(
+    *objects_xy: tuple[float, float], n_objects: int = 5, goals: tuple[GoalPlacement, ...] = GOALS
+) -> RunConfig:
     placements = tuple(ObjectPlacement(colour=Colour.RED, xy_m=xy) for xy in objects_xy) or None
-    return RunConfig(scenario=ScenarioConfig(n_objects=n_objects, objects=placements, goals=GOALS))
+    return RunConfig(scenario=ScenarioConfig(n_objects=n_objects, objects=placements, goals=goals))
 
 
 def _scene(config: RunConfig) -> Scene:
@@ -274,3 +277,49 @@ def test_forearm_push_slides_a_cylinder_without_tipping(
     assert x == pytest.approx(object_xy[0], abs=0.02)
     assert max_tilt_rad < PUSH_MAX_TILT_RAD
     assert robot.driver.true_object_tilts_rad()[0] < UPRIGHT_TILT_RAD
+
+
+def test_a_broadside_push_through_three_objects_in_a_row_moves_all_and_tips_none(
+    robot_factory: RobotFactory, motion: MotionGenerator
+) -> None:
+    """Three cylinders side by side across the push, at the gripper, the flange and the wrist: the planner's
+    own push line (from the arm's footprint) through the middle one carries all three, upright."""
+    row = [(0.57, -0.12), (0.48, -0.12), (0.39, -0.12)]  # 9 cm apart; pushing object 0 along +y
+    goals = (
+        GoalPlacement(colour=Colour.RED, xy_m=(0.57, 0.25)),
+        GoalPlacement(colour=Colour.BLUE, xy_m=(0.8, 0.5)),
+    )
+    config = _config(*row, n_objects=3, goals=goals)
+    robot = robot_factory(config)
+    T = T_table_base(config.mounting)
+    keyframes = make_keyframes(config, T, motion.kinematics)
+    model = make_push_model(config, T, motion.kinematics, keyframes)
+    scene_world = _scene(config).world()
+    line = model.lines.line(scene_world, 0)
+    assert line is not None
+    action = model.lines.action(line, 0)
+    predicted = model.predictor.predict(scene_world, action)
+    carried = [o for o in scene_world.objects
+               if predicted.object(o.object_id).p_table_object[1] - o.p_table_object[1] > 0.15]
+    assert len(carried) == 3  # the model agrees: all three go along
+
+    k = action.keyframes
+    q_approach = motion.kinematics.ik(k.approach.matrix(), np.asarray(config.robot.push_posture_joints_rad))
+    d = robot.driver
+    assert robot.run(motion.joint_move(d.joint_positions(), q_approach)).state is MotionState.SUCCEEDED
+    assert robot.line_to(k.push_start.matrix()).state is MotionState.SUCCEEDED
+    landed = zip(d.true_objects(), row, strict=True)
+    assert max(np.linalg.norm(np.subtract(o.p_table_object, xy)) for o, xy in landed) < 0.005  # on none
+    d.start_trajectory(motion.linear_move(d.joint_positions(), k.push_end.matrix(), action.speed_mps))
+    max_tilt_rad = 0.0
+    while d.motion_status().state is MotionState.RUNNING:
+        d.advance(config.tick_period_s)
+        max_tilt_rad = max(max_tilt_rad, *d.true_object_tilts_rad().values())
+    assert d.motion_status().state is MotionState.SUCCEEDED, d.motion_status().error
+    assert robot.line_to(k.retract.matrix()).state is MotionState.SUCCEEDED
+    d.advance(0.5)
+    for before, after in zip(row, d.true_objects(), strict=True):
+        assert after.p_table_object[1] - before[1] > 0.15  # carried well along the push
+    assert max_tilt_rad < PUSH_MAX_TILT_RAD
+    assert max(d.true_object_tilts_rad().values()) < UPRIGHT_TILT_RAD
+    assert min(d.true_object_heights_m().values()) > 0.0  # all still standing on the table

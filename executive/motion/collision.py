@@ -52,8 +52,30 @@ def _vertices(obj: pin.GeometryObject) -> NDArray[np.float64]:
     raise TypeError(f"{obj.name}: unsupported collision geometry {type(geometry).__name__}")
 
 
+def _all_pairs(n: int) -> NDArray[np.int64]:
+    """Every vertex pair: the segments of a convex solid, all inside it (used for boxes)."""
+    return np.array([(i, j) for i in range(n) for j in range(i + 1, n)], dtype=np.int64)
+
+
+def _edges(obj: pin.GeometryObject, n_vertices: int) -> NDArray[np.int64]:
+    """Unique (i, j) vertex index pairs of a mesh's triangle edges; all pairs for a box."""
+    geometry = obj.geometry
+    if not hasattr(geometry, "num_tris"):
+        return _all_pairs(n_vertices)
+    triangles = np.array(
+        [[t[0], t[1], t[2]] for t in (geometry.tri_indices(i) for i in range(geometry.num_tris))],
+        dtype=np.int64,
+    )
+    pairs = np.concatenate([triangles[:, [0, 1]], triangles[:, [1, 2]], triangles[:, [2, 0]]])
+    return np.asarray(np.unique(np.sort(pairs, axis=1), axis=0), dtype=np.int64)
+
+
 class ArmGeometry:
-    """All collision vertices of the arm's links (and the gripper box) for a joint configuration."""
+    """All collision vertices of the arm's links (and the gripper box) for a joint configuration.
+
+    ``edges[link]`` indexes vertex pairs whose segments lie on (meshes) or in (the boxes) the solid, so
+    cross-sections can be cut from them (see :mod:`executive.planning.footprint`).
+    """
 
     def __init__(self, gripper: GripperBox = GRIPPER_BOX, tool_frame: str = "tool0") -> None:
         urdf = str(ur5_urdf_path())
@@ -66,10 +88,15 @@ class ArmGeometry:
         self._tool_id = int(self._model.getFrameId(tool_frame))
         self._vertices: list[NDArray[np.float64]] = []
         self.link_names: list[str] = []
+        self.edges: dict[str, NDArray[np.int64]] = {}
         for obj in self._geometry.geometryObjects:
-            self._vertices.append(_vertices(obj))
-            self.link_names.append(str(self._model.frames[obj.parentFrame].name))
+            vertices = _vertices(obj)
+            name = str(self._model.frames[obj.parentFrame].name)
+            self._vertices.append(vertices)
+            self.link_names.append(name)
+            self.edges[name] = _edges(obj, len(vertices))
         self._gripper_tool = gripper.corners_tool()
+        self.edges["gripper"] = _all_pairs(len(self._gripper_tool))
 
     def points_base(self, q: JointVector) -> dict[str, NDArray[np.float64]]:
         """Collision vertices in the base frame, by link name ("gripper" for the gripper box)."""

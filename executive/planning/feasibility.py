@@ -5,8 +5,10 @@ pose reachable only on another branch, or a push line that the wrist cannot foll
 fails here rather than halfway through the motion. With a :class:`TableClearance`, every keyframe
 solution and points along every joint move (home to the first keyframe, between keyframes reached by
 joint moves, and back home; ruckig's phase-synchronised moves are straight lines in joint space) must
-keep the arm's collision geometry off the table. Nothing is cached between calls: the answer depends
-only on the action and the home joints. Objects and self-collision are not checked yet.
+keep the arm's collision geometry off the table; with a :class:`SelfCollision`, the same configurations
+must keep the links (and the gripper) apart. Nothing is cached between calls: the answer depends only on
+the action and the home joints. Objects are the push line search's concern
+(:mod:`executive.planning.push_lines`), where the arm comes down among them.
 """
 
 from __future__ import annotations
@@ -20,6 +22,7 @@ from executive.config import TableConfig
 from executive.geometry import Matrix4
 from executive.motion.collision import ArmGeometry
 from executive.motion.generator import MotionGenerator
+from executive.motion.self_collision import SelfCollision
 from executive.motion.trajectory import JointVector, TrajectoryError
 from executive.planning.actions import Action, PickPlaceAction, PushAction, ToolPose
 
@@ -119,8 +122,10 @@ class ReachabilityCheck:
         home_joints: JointVector | tuple[float, ...],
         push_seed_joints: JointVector | tuple[float, ...] | None = None,
         table: TableClearance | None = None,
+        self_collision: SelfCollision | None = None,
     ) -> None:
         self._kinematics = motion.kinematics
+        self._self_collision = self_collision
         self._home = np.asarray(home_joints, dtype=np.float64)
         seed = home_joints if push_seed_joints is None else push_seed_joints
         self._push_seed = np.asarray(seed, dtype=np.float64)
@@ -149,13 +154,15 @@ class ReachabilityCheck:
     def _check(self, q: JointVector, where: str) -> None:
         if self._table is not None:
             self._table.check(q, where)
+        if self._self_collision is not None:
+            self._self_collision.check(q, where)
 
     def _check_joint_move(self, q_from: JointVector, q_to: JointVector, where: str) -> None:
-        if self._table is None:
+        if self._table is None and self._self_collision is None:
             return
         for i in range(1, JOINT_MOVE_SAMPLES + 1):
             fraction = i / (JOINT_MOVE_SAMPLES + 1)
-            self._table.check((1.0 - fraction) * q_from + fraction * q_to, where)
+            self._check((1.0 - fraction) * q_from + fraction * q_to, where)
 
     def ok(self, action: Action) -> bool:
         try:

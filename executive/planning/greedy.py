@@ -20,15 +20,16 @@ import math
 import time
 
 import numpy as np
-from numpy.typing import NDArray
 
 from executive.config import RunConfig
+from executive.motion.trajectory import TrajectoryError
 from executive.planning.actions import Action, ActionKey, Plan, PlanningError, PushAction, ScoredAction
 from executive.planning.feasibility import FeasibilityCheck
-from executive.planning.grasp import FINGERS, FingerClearance, misplaced_without_grasp
+from executive.planning.grasp import FingerClearance, misplaced_without_grasp
 from executive.planning.keyframes import KeyframeBuilder
 from executive.planning.placement import PLACE_TIERS, PlaceTier, pick_place_candidate
 from executive.planning.predict import PushPredictor, objects_off_table
+from executive.planning.push_lines import MAX_BACKOFF_M, PushLines
 from executive.world import WorldState
 
 log = logging.getLogger(__name__)
@@ -37,15 +38,6 @@ SCORE_TIE_TOLERANCE_M = 1e-6
 # A step that does not lower the heuristic by at least this is no progress: greedy stops instead.
 MIN_IMPROVEMENT_M = 1e-6
 
-# Push start: the bar's near face this far behind the pushed object, then stepped back (the paper's
-# search "in the reverse direction of the push") until the bar, grown by PUSH_START_GROWTH, overlaps
-# no object (nor the open fingers, which reach past the bar along the push), so the arm does not
-# come down on one.
-PUSH_START_CLEARANCE_M = 0.02
-PUSH_START_GROWTH = 1.25
-PUSH_BACKOFF_STEP_M = 0.01
-PUSH_MAX_BACKOFF_M = 0.40  # 0.25 m left a quarter of pushes in 10-object scenes without a start
-
 # A push is not offered if it is predicted to leave any object closer than its radius plus this to a table
 # edge: the real arm carries objects a few cm past the prediction, and one that tips there rolls off
 # (n = 8, seed 1: predicted 1.7 cm inside the near edge, fell off it in PyBullet).
@@ -53,47 +45,6 @@ EDGE_SAFETY_M = 0.03
 MOVED_M = 0.005  # objects the push is predicted to move less than this are left out of the edge check
 
 _KIND_RANK = {"pick": 0, "push": 1}
-
-
-def _bar_overlaps(
-    p_ref: NDArray[np.float64], d: NDArray[np.float64], half_width_m: float, half_length_m: float,
-    centres: NDArray[np.float64], radius_m: float,
-) -> bool:
-    """Does a bar centred at ``p_ref`` (short side along ``d``) overlap any disc?"""
-    rel = centres - p_ref
-    along = np.abs(rel @ d)
-    across = np.abs(rel @ np.array([-d[1], d[0]]))
-    dx = np.maximum(along - half_width_m, 0.0)
-    dy = np.maximum(across - half_length_m, 0.0)
-    return bool(np.any(dx * dx + dy * dy < radius_m * radius_m))
-
-
-def push_line(
-    world: WorldState, object_id: int, config: RunConfig, keyframes: KeyframeBuilder
-) -> tuple[tuple[float, float], tuple[float, float]] | None:
-    """Pusher reference path that drives the object's centre to its goal centre; None if no clear start."""
-    obj = world.object(object_id)
-    goal = world.goal_for(obj.colour)
-    p_obj = np.asarray(obj.p_table_object, dtype=np.float64)
-    p_goal = np.asarray(goal.p_table_centre, dtype=np.float64)
-    distance_m = float(np.linalg.norm(p_goal - p_obj))
-    if distance_m < 1e-6:
-        return None
-    d = (p_goal - p_obj) / distance_m
-    r = config.object_spec.radius_m
-    pusher = keyframes.pusher
-    contact_m = r + pusher.width_m / 2.0
-    end = p_goal - d * contact_m
-    centres = np.array([o.p_table_object for o in world.objects], dtype=np.float64)
-    # The open fingers spread along the push (tool y) past the grown bar's half width: clear them too.
-    half_w = max(PUSH_START_GROWTH * pusher.width_m / 2.0, FINGERS.outer_m + FINGERS.margin_m)
-    half_l = PUSH_START_GROWTH * pusher.length_m / 2.0
-    n_steps = round(PUSH_MAX_BACKOFF_M / PUSH_BACKOFF_STEP_M)
-    for i in range(n_steps + 1):
-        start = p_obj - d * (contact_m + PUSH_START_CLEARANCE_M + i * PUSH_BACKOFF_STEP_M)
-        if not _bar_overlaps(start, d, half_w, half_l, centres, r):
-            return (float(start[0]), float(start[1])), (float(end[0]), float(end[1]))
-    return None
 
 
 class GreedyPlanner:
@@ -105,6 +56,7 @@ class GreedyPlanner:
         predictor: PushPredictor,
         feasibility: FeasibilityCheck,
         config: RunConfig,
+        push_lines: PushLines,
         name: str = "greedy",
         place_tiers: tuple[PlaceTier, ...] = PLACE_TIERS,
         clearance: FingerClearance | None = None,
@@ -113,9 +65,26 @@ class GreedyPlanner:
         self._place_tiers = place_tiers
         self._keyframes = keyframes
         self._predictor = predictor
+        self._push_lines = push_lines
         self._feasibility = feasibility
         self._config = config
         self._clearance = clearance or FingerClearance(keyframes, config.object_spec.radius_m)
+
+    @property
+    def keyframes(self) -> KeyframeBuilder:
+        return self._keyframes
+
+    @property
+    def predictor(self) -> PushPredictor:
+        return self._predictor
+
+    def push_for(self, world: WorldState, object_id: int) -> PushAction | None:
+        """The planner's push of one object toward its goal; None when it has no clear start."""
+        line = self._push_lines.line(world, object_id)
+        if line is None:
+            log.debug("push of object %d: no clear, reachable start within %.2f m", object_id, MAX_BACKOFF_M)
+            return None
+        return self._push_lines.action(line, object_id)
 
     def candidates(
         self, world: WorldState, rng: np.random.Generator, excluded: frozenset[ActionKey] = frozenset()
@@ -131,13 +100,15 @@ class GreedyPlanner:
                     scored.append(pick)
             if ("push", object_id) in excluded:
                 continue
-            line = push_line(world, object_id, self._config, self._keyframes)
-            if line is None:
-                log.debug("push of object %d: no clear start within %.2f m", object_id, PUSH_MAX_BACKOFF_M)
-            else:
-                push = self._keyframes.push(object_id, *line)
+            push = self.push_for(world, object_id)
+            if push is None:
+                continue
+            try:
                 after = self._predictor.predict(world, push)
-                scored.append(ScoredAction(push, after, after.heuristic()))
+            except TrajectoryError as err:
+                log.debug("push of object %d: the arm cannot follow its line: %s", object_id, err)
+                continue
+            scored.append(ScoredAction(push, after, after.heuristic()))
         return scored
 
     def _usable(self, world: WorldState, candidate: ScoredAction, allow_boxing_in: bool = False) -> bool:

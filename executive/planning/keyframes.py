@@ -1,8 +1,9 @@
 """Turn table-frame push lines and pick/place points into actions with tool0 keyframes in ``base``.
 
-Push: the tool is horizontal at ``robot.push_height_m``, its z axis perpendicular to the push and
-pointing away from the robot base, so the gripper and the wrist behind it sweep broadside like a bar
-(the paper's forearm push). Pick-and-place: overhead grasp, by default with the yaw about vertical
+Push: tool0 travels the push line, horizontal at ``robot.push_height_m``, its z axis perpendicular to
+the push and pointing away from the robot base, so the gripper and the wrist behind it sweep broadside
+(the paper's forearm push); what they present to the objects is in :mod:`executive.planning.footprint`.
+Pick-and-place: overhead grasp, by default with the yaw about vertical
 kept in the same relation to the radial direction as at home, so the base joint does the turning and
 the wrist hardly spins; the planners turn it from there to clear the fingers (see ``grasp.py``).
 """
@@ -10,7 +11,6 @@ the wrist hardly spins; the planners turn it from there to clear the fingers (se
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import NDArray
@@ -24,24 +24,6 @@ from executive.planning.actions import (
     PushKeyframes,
     ToolPose,
 )
-
-
-@dataclass(frozen=True)
-class PusherGeometry:
-    """The fixed bar that stands in for gripper plus wrist in prediction, in the push plane.
-
-    The bar's long side lies along tool z (perpendicular to the push), its short side along the push.
-    The *pusher reference point* is the bar's centre; a push line is the path of that point. tool0
-    sits ``tool0_behind_reference_m`` behind it along tool z, i.e. towards the robot: the gripper
-    (about 0.17 m from the flange) reaches out past the centre and the wrist links fill the inner end.
-    """
-
-    length_m: float = 0.32  # the reference planner's forearm-plus-gripper rectangle
-    width_m: float = 0.08
-    tool0_behind_reference_m: float = 0.01
-
-
-PUSHER = PusherGeometry()
 
 # Tool x during a push, in the table frame: world down. The MOTION engineer is checking which roll about
 # tool z the UR5 reaches along typical push lines; flip this to +1.0 for "tool x = world up".
@@ -78,14 +60,12 @@ class KeyframeBuilder:
         T_table_base: Matrix4,
         R_base_tool_home: NDArray[np.float64] | None = None,
         p_base_tool_home: tuple[float, float, float] | None = None,
-        pusher: PusherGeometry = PUSHER,
     ) -> None:
         """The home pose defaults to the documented one; pass FK of the home joints when known."""
         self._robot = config.robot
         self.pick_lift_m = config.robot.pregrasp_lift_m  # validated in RunConfig to clear the others' tops
         self._T_table_base = np.asarray(T_table_base, dtype=np.float64)
         self._T_base_table = invert(self._T_table_base)
-        self.pusher = pusher
         R_home = HOME_R_BASE_TOOL if R_base_tool_home is None else np.asarray(R_base_tool_home, dtype=float)
         p_home = HOME_P_BASE_TOOL if p_base_tool_home is None else p_base_tool_home
         self._yaw_offset_rad = yaw_offset_from_home(R_home, p_home)
@@ -115,16 +95,23 @@ class KeyframeBuilder:
     # --- actions ------------------------------------------------------------------------------------
 
     def push(
-        self, object_id: int, p_table_start: tuple[float, float], p_table_end: tuple[float, float]
+        self, object_id: int, p_table_start: tuple[float, float], p_table_end: tuple[float, float],
+        tool_z_table: tuple[float, float] | None = None,
     ) -> PushAction:
-        """A push whose pusher reference point travels from ``p_table_start`` to ``p_table_end``."""
+        """A push of tool0 from ``p_table_start`` to ``p_table_end`` (table xy).
+
+        ``tool_z_table`` fixes which of the two perpendiculars tool z takes (unit, table xy); by default
+        the one away from the base at the line's middle.
+        """
         robot = self._robot
-        z_tool = self.push_tool_z_table(p_table_start, p_table_end)
+        if tool_z_table is None:
+            z_tool = self.push_tool_z_table(p_table_start, p_table_end)
+        else:
+            z_tool = np.array([tool_z_table[0], tool_z_table[1], 0.0])
         R_table_tool = frame_from_axes(np.array([0.0, 0.0, PUSH_TOOL_X_WORLD_Z]), z_tool)
-        offset = -self.pusher.tool0_behind_reference_m * z_tool
 
         def at(p_xy: tuple[float, float], z_m: float) -> ToolPose:
-            return self._pose(R_table_tool, np.array([p_xy[0], p_xy[1], z_m]) + offset)
+            return self._pose(R_table_tool, np.array([p_xy[0], p_xy[1], z_m]))
 
         keyframes = PushKeyframes(
             approach=at(p_table_start, robot.approach_height_m),

@@ -2,13 +2,16 @@
 
 Each cylinder is a dynamic disc held back by planar friction against the table: a pivot joint and a
 gear joint to the static body, with no position correction (``max_bias = 0``) and forces capped at
-Coulomb friction. The pusher is a kinematic bar moved along the push line at the push speed, then the
-objects are left to settle. A fresh space per call with a fixed timestep and step count makes every
-prediction deterministic and independent of the previous one.
+Coulomb friction. The pusher is the arm itself: a kinematic body carrying one polygon per link, the
+links' cut through the objects' height band (:mod:`executive.planning.sweep`), moved along the push
+line at the push speed and re-shaped at every sweep sample as the joints move; then the objects are
+left to settle. A fresh space per call with a fixed timestep and step count makes every prediction
+deterministic and independent of the previous one.
 
-Friction coefficients follow Bullet's (and Chipmunk's) product rule, so the prediction sees the same
-pair coefficients as the PyBullet world: table-object = table.friction * object.friction,
-object-object = object.friction ** 2, pusher-object = PUSHER_FRICTION * object.friction.
+The pair friction coefficients and the contact shape come from :class:`PushModelParams` (fitted by
+``executive calibrate-push``; the physics-implied defaults follow Bullet's product rule). pymunk
+multiplies the two shapes' coefficients, so the disc's own coefficient is the root of the
+object-object pair's and the pusher's is chosen to give the pusher-object pair.
 """
 
 from __future__ import annotations
@@ -19,7 +22,8 @@ import pymunk
 
 from executive.config import RunConfig, TableConfig
 from executive.planning.actions import PushAction
-from executive.planning.keyframes import PUSHER, PusherGeometry
+from executive.planning.push_model import PushModelParams
+from executive.planning.sweep import PushSweep, SweepSample, SweepSource
 from executive.world import WorldState
 
 GRAVITY_MPS2 = 9.81
@@ -30,9 +34,7 @@ SETTLE_CHECK_EVERY = 6
 MAX_PUSH_STEPS = 20_000  # bounds a predict() call whatever the push length (2.8 min of pushing)
 SOLVER_ITERATIONS = 20
 COLLISION_SLOP_M = 5e-4  # pymunk's default 0.1 assumes pixels
-PUSHER_FRICTION = 0.5  # PyBullet's default lateral friction, which the robot links keep
-# Uniform pressure under a disc of radius r: mean lever arm 2r/3 for the frictional torque.
-TORSION_LEVER_FRACTION = 2.0 / 3.0
+MIN_SHAPE_FRICTION = 1e-3  # keeps the pusher's coefficient finite when object-object friction is ~0
 
 
 def objects_off_table(world: WorldState, table: TableConfig, margin_m: float = 0.0) -> tuple[int, ...]:
@@ -51,15 +53,28 @@ def objects_off_table(world: WorldState, table: TableConfig, margin_m: float = 0
 class PushPredictor:
     """Outcome of a push on the table, in the table frame."""
 
-    def __init__(self, config: RunConfig, pusher: PusherGeometry = PUSHER) -> None:
-        spec = config.object_spec
-        self._radius_m = spec.radius_m
-        self._mass_kg = spec.mass_kg
-        self._object_friction = spec.friction
-        self._table_object_mu = config.table.friction * spec.friction
-        self._pusher = pusher
+    def __init__(self, config: RunConfig, sweeps: SweepSource, params: PushModelParams) -> None:
+        self._config = config
+        self._radius_m = config.object_spec.radius_m
+        self._mass_kg = config.object_spec.mass_kg
+        self._sweeps = sweeps
+        self.params = params.validated()
+        self._object_friction = max(math.sqrt(params.object_object_mu), MIN_SHAPE_FRICTION)
+        self._pusher_friction = params.pusher_object_mu / self._object_friction
+
+    @property
+    def sweeps(self) -> SweepSource:
+        return self._sweeps
+
+    def with_params(self, params: PushModelParams) -> PushPredictor:
+        """The same arm (and its cached sweeps) with other model parameters: for calibration."""
+        return PushPredictor(self._config, self._sweeps, params)
 
     def predict(self, world: WorldState, action: PushAction) -> WorldState:
+        """Raises TrajectoryError when the arm cannot follow the push line (no sweep to predict with)."""
+        return self.predict_sweep(world, action, self._sweeps.sweep(action))
+
+    def predict_sweep(self, world: WorldState, action: PushAction, sweep: PushSweep) -> WorldState:
         space = pymunk.Space()
         space.gravity = (0.0, 0.0)
         space.iterations = SOLVER_ITERATIONS
@@ -70,18 +85,21 @@ class PushPredictor:
         length_m = math.hypot(ex - sx, ey - sy)
         pusher = pymunk.Body(body_type=pymunk.Body.KINEMATIC)
         pusher.position = (sx, sy)
-        if length_m > 1e-9:
-            pusher.angle = math.atan2(ey - sy, ex - sx)
-        bar = pymunk.Poly.create_box(pusher, (self._pusher.width_m, self._pusher.length_m))
-        bar.friction = PUSHER_FRICTION
-        space.add(pusher, bar)
+        space.add(pusher)
+        shapes: dict[str, pymunk.Poly] = {}
+        current = sweep.at(0.0)
+        self._shape(space, pusher, shapes, current)
 
         n_push = min(MAX_PUSH_STEPS, math.ceil(length_m / (action.speed_mps * TIMESTEP_S)))
         if n_push > 0:
             # Exact arrival at the push end: the speed is rounded, not the distance.
             duration_s = n_push * TIMESTEP_S
             pusher.velocity = ((ex - sx) / duration_s, (ey - sy) / duration_s)
-            for _ in range(n_push):
+            for i in range(n_push):
+                sample = sweep.at(length_m * i / n_push)
+                if sample is not current:
+                    current = sample
+                    self._shape(space, pusher, shapes, current)
                 space.step(TIMESTEP_S)
         pusher.velocity = (0.0, 0.0)
         n_settle = math.ceil(SETTLE_MAX_S / TIMESTEP_S)
@@ -95,6 +113,27 @@ class PushPredictor:
         )
         return world.with_objects(moved)
 
+    def _shape(
+        self, space: pymunk.Space, pusher: pymunk.Body, shapes: dict[str, pymunk.Poly], sample: SweepSample
+    ) -> None:
+        """Give the pusher the links' polygons of ``sample``, relative to tool0 there."""
+        ox, oy = sample.p_table_tool
+        present = set()
+        for footprint in sample.footprints:
+            vertices = [(float(x) - ox, float(y) - oy) for x, y in footprint.polygon_table]
+            present.add(footprint.link)
+            shape = shapes.get(footprint.link)
+            if shape is None:
+                shape = pymunk.Poly(pusher, vertices, radius=self.params.footprint_margin_m)
+                shape.friction = self._pusher_friction
+                shape.elasticity = 0.0
+                shapes[footprint.link] = shape
+                space.add(shape)
+            else:
+                shape.unsafe_set_vertices(vertices)
+        for link in [name for name in shapes if name not in present]:
+            space.remove(shapes.pop(link))
+
     def _add_disc(self, space: pymunk.Space, p_table: tuple[float, float]) -> pymunk.Body:
         r, m = self._radius_m, self._mass_kg
         body = pymunk.Body(m, pymunk.moment_for_circle(m, 0.0, r))
@@ -103,11 +142,12 @@ class PushPredictor:
         shape.friction = self._object_friction
         shape.elasticity = 0.0
         normal_force_n = m * GRAVITY_MPS2
+        table_mu = self.params.table_object_mu
         slide = pymunk.PivotJoint(space.static_body, body, (0.0, 0.0), (0.0, 0.0))
         slide.max_bias = 0.0
-        slide.max_force = self._table_object_mu * normal_force_n
+        slide.max_force = table_mu * normal_force_n
         spin = pymunk.GearJoint(space.static_body, body, 0.0, 1.0)
         spin.max_bias = 0.0
-        spin.max_force = self._table_object_mu * normal_force_n * TORSION_LEVER_FRACTION * r
+        spin.max_force = table_mu * normal_force_n * self.params.torsion_lever_fraction * r
         space.add(body, shape, slide, spin)
         return body

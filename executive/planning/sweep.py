@@ -1,0 +1,164 @@
+"""The arm's footprint along a planned push: what the predictor moves through the objects.
+
+The push line is solved the way the robot will run it: IK of the approach from the push posture seed,
+then the descent, then points along the line, each seeded from the previous one (the 125 Hz Cartesian
+generator does the same at every step). At every sample the footprint is cut from the links' collision
+geometry (:mod:`executive.planning.footprint`); tool0 moves in a straight line with a fixed orientation,
+so the gripper's cut only translates while the forearm's changes shape with the elbow and base joints.
+Sweeps are data (frozen) and cached per line, since unmoved objects keep their push lines between
+decisions.
+"""
+
+from __future__ import annotations
+
+import math
+from collections import OrderedDict
+from dataclasses import dataclass
+from typing import Protocol
+
+import numpy as np
+
+from executive.motion.kinematics import UR5Kinematics
+from executive.motion.trajectory import JointVector, TrajectoryError
+from executive.planning.actions import PushAction
+from executive.planning.footprint import ArmFootprint, LinkFootprint
+
+SWEEP_SAMPLE_SPACING_M = 0.02
+MAX_SAMPLE_JOINT_JUMP_RAD = 0.5  # between 2 cm samples of a straight line: more means a branch switch
+CACHE_SIZE = 512
+CACHE_RESOLUTION_M = 1e-4
+
+
+@dataclass(frozen=True, eq=False)
+class SweepSample:
+    """The footprint with tool0 at ``p_table_tool`` (xy), ``s_m`` along the line from its start."""
+
+    s_m: float
+    p_table_tool: tuple[float, float]
+    q_rad: JointVector | None
+    footprints: tuple[LinkFootprint, ...]
+
+
+@dataclass(frozen=True, eq=False)
+class PushSweep:
+    """Samples from the push start (s = 0) to its end (s = length), in order."""
+
+    samples: tuple[SweepSample, ...]
+    length_m: float
+
+    def at(self, s_m: float) -> SweepSample:
+        """The last sample at or before ``s_m`` (the first one before the line starts)."""
+        index = 0
+        for i, sample in enumerate(self.samples):
+            if sample.s_m <= s_m + 1e-12:
+                index = i
+        return self.samples[index]
+
+
+class SweepSource(Protocol):
+    def sweep(self, action: PushAction) -> PushSweep: ...
+
+
+def _line_points(action: PushAction, spacing_m: float) -> list[tuple[float, np.ndarray]]:
+    start = np.asarray(action.p_table_start, dtype=np.float64)
+    end = np.asarray(action.p_table_end, dtype=np.float64)
+    length_m = float(np.linalg.norm(end - start))
+    count = max(1, math.ceil(length_m / spacing_m))
+    return [(length_m * i / count, start + (end - start) * (i / count)) for i in range(count + 1)]
+
+
+class ArmSweeps:
+    """Footprints of the real arm along a push, from IK along its line (see the module docstring)."""
+
+    def __init__(
+        self,
+        kinematics: UR5Kinematics,
+        footprint: ArmFootprint,
+        push_seed_joints: JointVector | tuple[float, ...],
+        spacing_m: float = SWEEP_SAMPLE_SPACING_M,
+    ) -> None:
+        self._kinematics = kinematics
+        self.footprint = footprint
+        self._seed = np.asarray(push_seed_joints, dtype=np.float64)
+        self._spacing_m = spacing_m
+        self._cache: OrderedDict[tuple[int, ...], PushSweep] = OrderedDict()
+
+    def start_joints(self, action: PushAction) -> JointVector:
+        """Joints at the push start, reached as the robot reaches it (approach, then down)."""
+        q_approach = self._kinematics.ik(action.keyframes.approach.matrix(), self._seed)
+        return self._kinematics.ik(action.keyframes.push_start.matrix(), q_approach)
+
+    def sweep(self, action: PushAction) -> PushSweep:
+        """Raises TrajectoryError (UnreachableError) when the line cannot be followed on one branch."""
+        key = self._key(action)
+        cached = self._cache.get(key)
+        if cached is not None:
+            self._cache.move_to_end(key)
+            return cached
+        result = self._solve(action)
+        self._cache[key] = result
+        if len(self._cache) > CACHE_SIZE:
+            self._cache.popitem(last=False)
+        return result
+
+    def _key(self, action: PushAction) -> tuple[int, ...]:
+        values = (*action.p_table_start, *action.p_table_end, *action.keyframes.push_start.p_base_tool)
+        return tuple(round(v / CACHE_RESOLUTION_M) for v in values)
+
+    def _solve(self, action: PushAction) -> PushSweep:
+        start, end = action.keyframes.push_start, action.keyframes.push_end
+        R = start.matrix()[:3, :3]
+        p_start = np.asarray(start.p_base_tool, dtype=np.float64)
+        p_end = np.asarray(end.p_base_tool, dtype=np.float64)
+        q = self.start_joints(action)
+        samples = []
+        points = _line_points(action, self._spacing_m)
+        length_m = points[-1][0]
+        for s_m, p_table in points:
+            fraction = s_m / length_m if length_m > 0 else 0.0
+            T = np.eye(4)
+            T[:3, :3] = R
+            T[:3, 3] = p_start + fraction * (p_end - p_start)
+            q_next = self._kinematics.ik(T, q)
+            jump = float(np.max(np.abs(q_next - q)))
+            if jump > MAX_SAMPLE_JOINT_JUMP_RAD:
+                raise TrajectoryError(f"push line: joint jump of {jump:.2f} rad at {s_m:.3f} m along")
+            q = q_next
+            xy = (float(p_table[0]), float(p_table[1]))
+            samples.append(SweepSample(s_m, xy, q.copy(), self.footprint.at(q)))
+        return PushSweep(tuple(samples), length_m)
+
+
+@dataclass(frozen=True)
+class BarSweeps:
+    """The reference planner's fixed rectangle (0.32 m x 0.08 m Box2D pusher), for comparison only.
+
+    The bar's long side is perpendicular to the push, centred ``centre_ahead_m`` out along the tool's
+    pointing direction (away from the base) from tool0.
+    """
+
+    length_m: float = 0.32
+    width_m: float = 0.08
+    centre_out_m: float = 0.08
+    p_table_base_xy: tuple[float, float] = (0.0, 0.0)
+
+    def sweep(self, action: PushAction) -> PushSweep:
+        start = np.asarray(action.p_table_start, dtype=np.float64)
+        end = np.asarray(action.p_table_end, dtype=np.float64)
+        d = (end - start) / max(float(np.linalg.norm(end - start)), 1e-12)
+        n = np.array([-d[1], d[0]])
+        if float(n @ (0.5 * (start + end) - np.asarray(self.p_table_base_xy))) < 0.0:
+            n = -n
+        samples = []
+        for s_m, p in _line_points(action, 1e9):
+            c = p + self.centre_out_m * n
+            hw, hl = self.width_m / 2.0, self.length_m / 2.0
+            corners = np.array(
+                [c - hw * d - hl * n, c + hw * d - hl * n, c + hw * d + hl * n, c - hw * d + hl * n]
+            )
+            e1, e2 = corners[1] - corners[0], corners[2] - corners[1]
+            if float(e1[0] * e2[1] - e1[1] * e2[0]) < 0:
+                corners = corners[::-1].copy()
+            xy = (float(p[0]), float(p[1]))
+            samples.append(SweepSample(s_m, xy, None, (LinkFootprint("bar", corners),)))
+        return PushSweep(tuple(samples), float(np.linalg.norm(end - start)))
