@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import math
+
 import cv2
 import numpy as np
 import pytest
@@ -19,7 +21,7 @@ from executive.planning.footprint import (
     points_polygon_distance,
 )
 from executive.planning.keyframes import KeyframeBuilder
-from executive.planning.sweep import ArmSweeps
+from executive.planning.sweep import SWEEP_SAMPLE_SPACING_M, ArmSweeps
 from executive.scenario import T_table_base
 
 CONFIG = RunConfig()
@@ -132,7 +134,8 @@ def test_the_sweep_changes_shape_along_a_long_push(geometry: ArmGeometry, kinema
     sweeps = ArmSweeps(kinematics, ArmFootprint(geometry, T_TB, H), CONFIG.robot.push_posture_joints_rad)
     sweep = sweeps.sweep(keyframes.push(0, (0.40, -0.40), (0.40, 0.30)))
     first, last = sweep.samples[0], sweep.samples[-1]
-    assert last.s_m == pytest.approx(0.70) and len(sweep.samples) == 36
+    assert last.s_m == pytest.approx(0.70)
+    assert len(sweep.samples) == math.ceil(0.70 / SWEEP_SAMPLE_SPACING_M) + 1
     shape = {s.s_m: {f.link: f.polygon_table - np.asarray(s.p_table_tool) for f in s.footprints}
              for s in (first, last)}
     a, b = shape[first.s_m], shape[last.s_m]

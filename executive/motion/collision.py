@@ -98,17 +98,27 @@ class ArmGeometry:
         self._gripper_tool = gripper.corners_tool()
         self.edges["gripper"] = _all_pairs(len(self._gripper_tool))
 
-    def points_base(self, q: JointVector) -> dict[str, NDArray[np.float64]]:
-        """Collision vertices in the base frame, by link name ("gripper" for the gripper box)."""
+    def placements_base(self, q: JointVector) -> dict[str, tuple[NDArray[np.float64], NDArray[np.float64]]]:
+        """Each link's collision geometry placement (rotation, translation) in the base frame."""
         q = np.asarray(q, dtype=np.float64)
         pin.forwardKinematics(self._model, self._data, q)
         pin.updateGeometryPlacements(self._model, self._data, self._geometry, self._geometry_data)
-        points: dict[str, NDArray[np.float64]] = {}
-        for index, (name, vertices) in enumerate(zip(self.link_names, self._vertices, strict=True)):
+        out: dict[str, tuple[NDArray[np.float64], NDArray[np.float64]]] = {}
+        for index, name in enumerate(self.link_names):
             placement = self._geometry_data.oMg[index]
-            points[name] = vertices @ np.asarray(placement.rotation).T + np.asarray(placement.translation)
+            out[name] = (np.array(placement.rotation), np.array(placement.translation))
         T_base_tool = pin.updateFramePlacement(self._model, self._data, self._tool_id)
-        points["gripper"] = self._gripper_tool @ np.asarray(T_base_tool.rotation).T + np.asarray(
-            T_base_tool.translation
-        )
-        return points
+        out["gripper"] = (np.array(T_base_tool.rotation), np.array(T_base_tool.translation))
+        return out
+
+    def vertices_local(self, name: str) -> NDArray[np.float64]:
+        """A link's collision vertices in its own geometry frame (the gripper box's in tool0)."""
+        if name == "gripper":
+            return self._gripper_tool
+        return self._vertices[self.link_names.index(name)]
+
+    def points_base(self, q: JointVector) -> dict[str, NDArray[np.float64]]:
+        """Collision vertices in the base frame, by link name ("gripper" for the gripper box)."""
+        return {
+            name: self.vertices_local(name) @ R.T + t for name, (R, t) in self.placements_base(q).items()
+        }

@@ -159,18 +159,22 @@ class UR5Kinematics:
         pairs = zip(self.branch(q_a), self.branch(q_b), strict=True)
         return all(a == b or a == 0 or b == 0 for a, b in pairs)
 
-    def ik(self, T_base_tool: Matrix4, q_seed: JointVector | tuple[float, ...]) -> JointVector:
+    def ik(
+        self, T_base_tool: Matrix4, q_seed: JointVector | tuple[float, ...], restarts: bool = True
+    ) -> JointVector:
         """Joint positions reaching ``T_base_tool`` on the seed's branch, nearest the seed.
 
         Tries the seed itself, then a continuation from the seed's own pose towards the target (which
-        stays on the branch when the target is far), then a few fixed perturbations of the seed, then
-        fixed starts spread over the joint space. Only failures pay for the restarts (~40 ms).
+        stays on the branch when the target is far), then (with ``restarts``) a few fixed perturbations
+        of the seed, then fixed starts spread over the joint space. Only failures pay for the restarts
+        (~40-130 ms); searches that solve from a nearby same-branch seed and can afford a rare false
+        "unreachable" turn them off.
         """
         seed = self._q(q_seed)
         target = pin.SE3(np.asarray(T_base_tool, dtype=np.float64))
         best = (math.inf, math.inf)
         off_branch = False
-        for q, err in self._attempts(target, seed):
+        for q, err in self._attempts(target, seed, restarts):
             if err[0] + err[1] < best[0] + best[1]:
                 best = err
             if err[0] > POSITION_TOLERANCE_M or err[1] > ORIENTATION_TOLERANCE_RAD:
@@ -193,7 +197,7 @@ class UR5Kinematics:
         )
 
     def _attempts(
-        self, target: pin.SE3, seed: JointVector
+        self, target: pin.SE3, seed: JointVector, restarts: bool = True
     ) -> Iterator[tuple[JointVector, tuple[float, float]]]:
         """Candidate solutions, lazily: almost every solve succeeds on the first."""
         yield self._solve(target, seed)
@@ -203,6 +207,8 @@ class UR5Kinematics:
         for k in range(1, _CONTINUATION_STEPS + 1):
             q, _ = self._solve(_interpolate(start, target, k / _CONTINUATION_STEPS), q)
         yield self._solve(target, q)
+        if not restarts:
+            return
         for offset in _RESTART_OFFSETS_RAD:
             yield self._solve(target, seed + offset)
         # Last resort for far seeds: starts all over the joint space, with the seed's elbow and wrist.

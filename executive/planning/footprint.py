@@ -10,7 +10,6 @@ into anyway. Polygons are in the table frame, counter-clockwise.
 
 from __future__ import annotations
 
-import math
 from collections.abc import Sequence
 from dataclasses import dataclass
 
@@ -25,6 +24,8 @@ from executive.motion.trajectory import JointVector
 MIN_POLYGON_AREA_M2 = 1e-6  # slivers (a link grazing the band) are left out: pymunk needs area
 # Links that can reach down into the band in any posture the planner uses; the base, shoulder and upper
 # arm stay above the objects' tops (0.115 m) whenever the tool is at push height in front of the robot.
+RIGID_ROTATION_TOLERANCE = 1e-6  # rotation matrix entries: 1e-6 moves a point 0.3 m out by 0.3 um
+RIGID_HEIGHT_TOLERANCE_M = 1e-6
 DEFAULT_LINKS = ("forearm_link", "wrist_1_link", "wrist_2_link", "wrist_3_link", "ee_link", "gripper")
 
 
@@ -91,14 +92,38 @@ class ArmFootprint:
 
     def at(self, q: JointVector) -> tuple[LinkFootprint, ...]:
         """The links' polygons at joints ``q``, in ``self.links`` order; links missing the band left out."""
-        points = self._geometry.points_base(q)
-        out = []
-        for name in self.links:
-            p_table = points[name] @ self._R.T + self._t
-            polygon = band_section(p_table, self._geometry.edges[name], self.z_low_m, self.z_high_m)
-            if polygon is not None:
-                out.append(LinkFootprint(name, polygon))
-        return tuple(out)
+        return self.along([q])[0]
+
+    def along(self, qs: Sequence[JointVector]) -> list[tuple[LinkFootprint, ...]]:
+        """Footprints at each of a sequence of joint configurations (e.g. samples of one push line).
+
+        A link whose orientation and height did not change since the previous configuration (on a push
+        line: tool0 and the links rigid with it in their orientation) is not cut again: its polygon is
+        the previous one, translated.
+        """
+        out: list[tuple[LinkFootprint, ...]] = []
+        previous: dict[str, tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64] | None]] = {}
+        for q in qs:
+            placements = self._geometry.placements_base(q)
+            cuts = []
+            for name in self.links:
+                R_base, t_base = placements[name]
+                R_table, t_table = self._R @ R_base, self._R @ t_base + self._t
+                before = previous.get(name)
+                if (
+                    before is not None
+                    and float(np.max(np.abs(before[0] - R_table))) < RIGID_ROTATION_TOLERANCE
+                    and abs(float(before[1][2] - t_table[2])) < RIGID_HEIGHT_TOLERANCE_M
+                ):
+                    polygon = None if before[2] is None else before[2] + (t_table[:2] - before[1][:2])
+                else:
+                    p_table = self._geometry.vertices_local(name) @ R_table.T + t_table
+                    polygon = band_section(p_table, self._geometry.edges[name], self.z_low_m, self.z_high_m)
+                previous[name] = (R_table, t_table, polygon)
+                if polygon is not None:
+                    cuts.append(LinkFootprint(name, polygon))
+            out.append(tuple(cuts))
+        return out
 
 
 # --- planar queries on convex polygons --------------------------------------------------------------
@@ -157,31 +182,30 @@ def leading_extent_m(
     plus the disc's half chord there. None when nothing lies within that span.
     """
     n = np.array([-d[1], d[0]])
+    offsets = np.linspace(-radius_m, radius_m, samples)
+    chord = np.sqrt(np.maximum(radius_m * radius_m - offsets * offsets, 0.0))
     best: float | None = None
     for f in footprints:
         rel = f.polygon_table - p_origin
-        along, across = rel @ d, rel @ n
-        for offset in np.linspace(-radius_m, radius_m, samples):
-            front = _max_along_at(along, across, lateral_m + float(offset))
-            if front is None:
-                continue
-            value = front + math.sqrt(max(radius_m * radius_m - float(offset) ** 2, 0.0))
-            if best is None or value > best:
-                best = value
+        front = _max_along_at(rel @ d, rel @ n, lateral_m + offsets)
+        reached = ~np.isnan(front)
+        if np.any(reached):
+            value = float(np.max(front[reached] + chord[reached]))
+            best = value if best is None else max(best, value)
     return best
 
 
 def _max_along_at(
-    along: NDArray[np.float64], across: NDArray[np.float64], lateral_m: float
-) -> float | None:
-    """Largest ``along`` where the polygon boundary crosses ``across == lateral_m``."""
+    along: NDArray[np.float64], across: NDArray[np.float64], lateral_m: NDArray[np.float64]
+) -> NDArray[np.float64]:
+    """Per lateral position, the largest ``along`` where the polygon boundary crosses it (NaN if none)."""
     a_next, c_next = np.roll(along, -1), np.roll(across, -1)
-    spans = (across - lateral_m) * (c_next - lateral_m) <= 0.0
-    if not np.any(spans):
-        return None
-    c0, c1, a0, a1 = across[spans], c_next[spans], along[spans], a_next[spans]
+    c0, c1, a0, a1 = across[None, :], c_next[None, :], along[None, :], a_next[None, :]
+    u = lateral_m[:, None]
+    spans = (c0 - u) * (c1 - u) <= 0.0  # (L, edges)
     dc = c1 - c0
     flat = np.abs(dc) < 1e-12
-    t = np.where(flat, 0.0, (lateral_m - c0) / np.where(flat, 1.0, dc))
+    t = np.where(flat, 0.0, (u - c0) / np.where(flat, 1.0, dc))
     values = np.where(flat, np.maximum(a0, a1), a0 + t * (a1 - a0))
-    return float(np.max(values))
+    front = np.max(np.where(spans, values, -np.inf), axis=1)
+    return np.asarray(np.where(np.any(spans, axis=1), front, np.nan), dtype=np.float64)

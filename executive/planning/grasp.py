@@ -75,16 +75,22 @@ def fingers_clear(
     if len(others) == 0:
         return np.ones(yaws.shape, dtype=bool)
     rel = np.asarray(others, dtype=np.float64)[None, :, :] - points[:, None, :]  # (N, M, 2)
-    cos, sin = np.cos(yaws)[:, :, None], np.sin(yaws)[:, :, None]  # (N, K, 1)
-    rx, ry = rel[:, None, :, 0], rel[:, None, :, 1]  # (N, 1, M)
+    hx, hy = fingers.half_extents_m
+    # Only neighbours within reach of a finger at some yaw can block: test just those (point, disc) pairs.
+    reach_m = math.hypot(fingers.centre_m + hy, hx) + radius_m
+    n_idx, m_idx = np.nonzero(np.sum(rel * rel, axis=2) < reach_m * reach_m)
+    blocked = np.zeros(yaws.shape, dtype=bool)
+    if len(n_idx) == 0:
+        return ~blocked
+    rx, ry = rel[n_idx, m_idx, 0][:, None], rel[n_idx, m_idx, 1][:, None]  # (P, 1)
+    cos, sin = np.cos(yaws[n_idx]), np.sin(yaws[n_idx])  # (P, K)
     along_x = rx * cos + ry * sin
     along_y = rx * sin - ry * cos  # along tool y
-    hx, hy = fingers.half_extents_m
     dx = np.maximum(np.abs(along_x) - hx, 0.0)
     # Both fingers at once: the nearer one is at |along_y| = centre (the footprints are mirror images).
     dy = np.maximum(np.abs(np.abs(along_y) - fingers.centre_m) - hy, 0.0)
-    hits = dx * dx + dy * dy < radius_m * radius_m  # (N, K, M)
-    return np.asarray(~np.any(hits, axis=2), dtype=bool)
+    np.logical_or.at(blocked, n_idx, dx * dx + dy * dy < radius_m * radius_m)
+    return ~blocked
 
 
 class FingerClearance:

@@ -2,8 +2,9 @@
 
 Every candidate's outcome is predicted (pymunk for pushes, exact for pick-and-place), scored with
 ``WorldState.heuristic()`` (sum of distances to the own goal region), and the lowest feasible one wins.
-Candidates that drop an object off the table or are unreachable are discarded; ``Plan.candidates``
-holds the survivors. When even the best survivor does not lower the heuristic, planning fails rather
+Candidates that drop an object off the table are discarded; the rest are ranked and checked for
+reachability best first, so only as many as needed pay for that check. When even the best survivor
+does not lower the heuristic, planning fails rather
 than shuffle objects around (a goal too full for the last object). Actions named in ``excluded``
 (they failed in execution) are not even generated, so the next-best one is chosen instead. A pick
 is offered only with finger-clear grasp and place yaws (see :mod:`executive.planning.placement`).
@@ -111,55 +112,78 @@ class GreedyPlanner:
             scored.append(ScoredAction(push, after, after.heuristic()))
         return scored
 
-    def _usable(self, world: WorldState, candidate: ScoredAction, allow_boxing_in: bool = False) -> bool:
+    def _safe(self, world: WorldState, candidate: ScoredAction, allow_boxing_in: bool = False) -> bool:
+        """The predicted outcome keeps every object on the table and every misplaced one graspable."""
         action: Action = candidate.action
-        if isinstance(action, PushAction):
-            table = self._config.table
-            margin_m = self._config.object_spec.radius_m + EDGE_SAFETY_M
-            moved = {
-                o.object_id
-                for o in candidate.predicted.objects
-                if math.dist(o.p_table_object, world.object(o.object_id).p_table_object) > MOVED_M
-            }
-            at_edge = set(objects_off_table(candidate.predicted, table, margin_m)) & moved
-            fallen = set(objects_off_table(candidate.predicted, table)) | at_edge
-            if fallen:
-                log.debug("push of object %d leaves %s at or over a table edge", action.object_id, fallen)
-                return False
-            # A push that gathers a misplaced object into a cluster can leave it where no pick reaches
-            # it and no push improves (n = 8, seed 2: two objects stranded among sorted ones).
-            boxed_in = (
-                () if allow_boxing_in else misplaced_without_grasp(candidate.predicted, self._clearance)
-            )
-            if boxed_in:
-                log.debug("push of object %d boxes in misplaced %s", action.object_id, boxed_in)
-                return False
-        return self._feasibility.ok(action)
+        if not isinstance(action, PushAction):
+            return True
+        table = self._config.table
+        margin_m = self._config.object_spec.radius_m + EDGE_SAFETY_M
+        moved = {
+            o.object_id
+            for o in candidate.predicted.objects
+            if math.dist(o.p_table_object, world.object(o.object_id).p_table_object) > MOVED_M
+        }
+        at_edge = set(objects_off_table(candidate.predicted, table, margin_m)) & moved
+        fallen = set(objects_off_table(candidate.predicted, table)) | at_edge
+        if fallen:
+            log.debug("push of object %d leaves %s at or over a table edge", action.object_id, fallen)
+            return False
+        # A push that gathers a misplaced object into a cluster can leave it where no pick reaches
+        # it and no push improves (n = 8, seed 2: two objects stranded among sorted ones).
+        boxed_in = () if allow_boxing_in else misplaced_without_grasp(candidate.predicted, self._clearance)
+        if boxed_in:
+            log.debug("push of object %d boxes in misplaced %s", action.object_id, boxed_in)
+            return False
+        return True
 
+    def _first_feasible(self, ranked: list[ScoredAction]) -> int | None:
+        """Index of the best-ranked candidate the arm can execute; the check runs best first and stops."""
+        for index, candidate in enumerate(ranked):
+            if self._feasibility.ok(candidate.action):
+                return index
+        return None
 
     def plan(
         self, world: WorldState, rng: np.random.Generator, excluded: frozenset[ActionKey] = frozenset()
     ) -> Plan:
-        """The best candidate not in ``excluded`` (actions that failed in execution)."""
+        """The best candidate not in ``excluded`` (actions that failed in execution).
+
+        ``Plan.candidates`` is the chosen one followed by the safe candidates ranked below it; those are
+        not yet checked for reachability (that check runs only until the first feasible one, best first).
+        """
         t0 = time.perf_counter()
         if world.all_sorted():
             raise PlanningError("every object is already in its goal region")
         candidates = self.candidates(world, rng, excluded)
-        usable = tuple(c for c in candidates if self._usable(world, c))
-        if not usable:
+        ranked = rank([c for c in candidates if self._safe(world, c)])
+        index = self._first_feasible(ranked)
+        if index is None:
             # Every candidate would strand an object: a push that might still be undone beats stopping.
-            usable = tuple(c for c in candidates if self._usable(world, c, allow_boxing_in=True))
-        if not usable:
+            ranked = rank([c for c in candidates if self._safe(world, c, allow_boxing_in=True)])
+            index = self._first_feasible(ranked)
+        if index is None:
             note = f" (excluded after failures: {sorted(excluded)})" if excluded else ""
             raise PlanningError(f"no feasible action for misplaced objects {world.misplaced()}{note}")
-        chosen = choose(usable)
+        chosen = ranked[index]
         if chosen.predicted_heuristic > world.heuristic() - MIN_IMPROVEMENT_M:
             raise PlanningError(
                 f"no action improves the heuristic {world.heuristic():.3f} m "
                 f"(best {chosen.action.kind} of object {chosen.action.object_id}: "
                 f"{chosen.predicted_heuristic:.3f} m)"
             )
-        return Plan(chosen, usable, self.name, time.perf_counter() - t0)
+        return Plan(chosen, tuple(ranked[index:]), self.name, time.perf_counter() - t0)
+
+
+def rank(candidates: list[ScoredAction]) -> list[ScoredAction]:
+    """Best first, by repeated :func:`choose` (so near-ties order as the choice does)."""
+    remaining = list(candidates)
+    ordered = []
+    while remaining:
+        best = choose(tuple(remaining))
+        ordered.append(best)
+        remaining.remove(best)
+    return ordered
 
 
 def choose(candidates: tuple[ScoredAction, ...]) -> ScoredAction:

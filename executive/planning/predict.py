@@ -95,10 +95,13 @@ class PushPredictor:
             # Exact arrival at the push end: the speed is rounded, not the distance.
             duration_s = n_push * TIMESTEP_S
             pusher.velocity = ((ex - sx) / duration_s, (ey - sy) / duration_s)
+            upcoming = list(sweep.samples[1:])
             for i in range(n_push):
-                sample = sweep.at(length_m * i / n_push)
-                if sample is not current:
-                    current = sample
+                s_m = length_m * i / n_push
+                if upcoming and upcoming[0].s_m <= s_m + 1e-12:
+                    while len(upcoming) > 1 and upcoming[1].s_m <= s_m + 1e-12:
+                        upcoming.pop(0)
+                    current = upcoming.pop(0)
                     self._shape(space, pusher, shapes, current)
                 space.step(TIMESTEP_S)
         pusher.velocity = (0.0, 0.0)

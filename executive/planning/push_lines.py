@@ -18,7 +18,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from executive.config import RunConfig
-from executive.motion.trajectory import TrajectoryError
+from executive.motion.trajectory import JointVector, TrajectoryError
 from executive.planning.actions import PushAction
 from executive.planning.footprint import (
     LinkFootprint,
@@ -71,15 +71,19 @@ class PushLines:
         )
 
     def _start_footprint(
-        self, object_id: int, start: NDArray[np.float64], d: NDArray[np.float64], z: NDArray[np.float64]
+        self, object_id: int, start: NDArray[np.float64], d: NDArray[np.float64], z: NDArray[np.float64],
+        warm: list[JointVector],
     ) -> tuple[LinkFootprint, ...] | None:
+        """The footprint at a candidate start; ``warm`` carries the last start joints of this search."""
         end = start + d * 0.1  # only the direction matters for the start joints
         action = self._keyframes.push(object_id, tuple(start), tuple(end), tool_z_table=(z[0], z[1]))
         try:
-            return self._sweeps.footprint.at(self._sweeps.start_joints(action))
+            q = self._sweeps.start_joints(action, near=warm[-1] if warm else None)
         except TrajectoryError as err:
             log.debug("push of object %d: start %s unreachable: %s", object_id, start.round(3), err)
             return None
+        warm[:] = [q]
+        return self._sweeps.footprint.at(q)
 
     def line(
         self, world: WorldState, object_id: int, contact_out_m: float = CONTACT_OUT_M
@@ -103,9 +107,10 @@ class PushLines:
         # (the shape differs a little from start to start, so refine until it settles).
         back_m = GUESS_LEAD_M + r + START_CLEARANCE_M
         lead: float | None = None
+        warm: list[JointVector] = []
         for _ in range(LEAD_ROUNDS):
             start = on_line - d * back_m
-            footprint = self._start_footprint(object_id, start, d, z)
+            footprint = self._start_footprint(object_id, start, d, z, warm)
             if footprint is None:
                 return None
             lead = leading_extent_m(footprint, start, d, lateral_m, r)
@@ -126,7 +131,7 @@ class PushLines:
                 return None
             back_m = shift_m
             start = on_line - d * back_m
-            verified = self._start_footprint(object_id, start, d, z)
+            verified = self._start_footprint(object_id, start, d, z, warm)
             if verified is None:
                 return None
             footprint = verified

@@ -11,21 +11,26 @@ decisions.
 
 from __future__ import annotations
 
+import bisect
+import functools
 import math
 from collections import OrderedDict
 from dataclasses import dataclass
 from typing import Protocol
 
 import numpy as np
+from numpy.typing import NDArray
 
 from executive.motion.kinematics import UR5Kinematics
 from executive.motion.trajectory import JointVector, TrajectoryError
 from executive.planning.actions import PushAction
 from executive.planning.footprint import ArmFootprint, LinkFootprint
 
-SWEEP_SAMPLE_SPACING_M = 0.02
+SWEEP_SAMPLE_SPACING_M = 0.04
 MAX_SAMPLE_JOINT_JUMP_RAD = 0.5  # between 2 cm samples of a straight line: more means a branch switch
 CACHE_SIZE = 512
+SEED_CELL_M = 0.10
+SEED_CELL_RAD = math.radians(30.0)
 CACHE_RESOLUTION_M = 1e-4
 
 
@@ -48,11 +53,12 @@ class PushSweep:
 
     def at(self, s_m: float) -> SweepSample:
         """The last sample at or before ``s_m`` (the first one before the line starts)."""
-        index = 0
-        for i, sample in enumerate(self.samples):
-            if sample.s_m <= s_m + 1e-12:
-                index = i
-        return self.samples[index]
+        index = bisect.bisect_right(self.s_values_m, s_m + 1e-12) - 1
+        return self.samples[max(index, 0)]
+
+    @functools.cached_property
+    def s_values_m(self) -> tuple[float, ...]:
+        return tuple(sample.s_m for sample in self.samples)
 
 
 class SweepSource(Protocol):
@@ -82,11 +88,39 @@ class ArmSweeps:
         self._seed = np.asarray(push_seed_joints, dtype=np.float64)
         self._spacing_m = spacing_m
         self._cache: OrderedDict[tuple[int, ...], PushSweep] = OrderedDict()
+        self._seeds: dict[tuple[int, int, int], JointVector] = {}
 
-    def start_joints(self, action: PushAction) -> JointVector:
-        """Joints at the push start, reached as the robot reaches it (approach, then down)."""
-        q_approach = self._kinematics.ik(action.keyframes.approach.matrix(), self._seed)
-        return self._kinematics.ik(action.keyframes.push_start.matrix(), q_approach)
+    def start_joints(self, action: PushAction, near: JointVector | None = None) -> JointVector:
+        """Joints at the push start on the push posture's branch (as the robot reaches it: approach from
+        the push posture, then down).
+
+        On one branch the UR5's solution is unique up to whole turns, so any same-branch seed gives the
+        same arm geometry: the solve starts from ``near`` (a search stepping along a line) or from the
+        solution of an earlier push nearby, and only falls back to the full chain from the push posture.
+        The executed chain itself is checked by the feasibility check, not here.
+        """
+        T_start = action.keyframes.push_start.matrix()
+        cell = self._cell(T_start)
+        seed = near if near is not None else self._seeds.get(cell)
+        if seed is not None:
+            try:
+                q: JointVector | None = self._kinematics.ik(T_start, seed, restarts=False)
+            except TrajectoryError:
+                q = None
+            if q is not None and self._kinematics.same_branch(q, self._seed):
+                self._seeds[cell] = q
+                return q
+        q_approach = self._kinematics.ik(action.keyframes.approach.matrix(), self._seed, restarts=False)
+        q_start = self._kinematics.ik(T_start, q_approach, restarts=False)
+        self._seeds[cell] = q_start
+        return q_start
+
+    @staticmethod
+    def _cell(T_base_tool: NDArray[np.float64]) -> tuple[int, int, int]:
+        """Warm-start cell: 10 cm of tool position, 30 degrees of tool z heading."""
+        x, y = float(T_base_tool[0, 3]), float(T_base_tool[1, 3])
+        heading = math.atan2(float(T_base_tool[1, 2]), float(T_base_tool[0, 2]))
+        return (round(x / SEED_CELL_M), round(y / SEED_CELL_M), round(heading / SEED_CELL_RAD))
 
     def sweep(self, action: PushAction) -> PushSweep:
         """Raises TrajectoryError (UnreachableError) when the line cannot be followed on one branch."""
@@ -111,22 +145,25 @@ class ArmSweeps:
         p_start = np.asarray(start.p_base_tool, dtype=np.float64)
         p_end = np.asarray(end.p_base_tool, dtype=np.float64)
         q = self.start_joints(action)
-        samples = []
         points = _line_points(action, self._spacing_m)
         length_m = points[-1][0]
-        for s_m, p_table in points:
+        qs = []
+        for s_m, _ in points:
             fraction = s_m / length_m if length_m > 0 else 0.0
             T = np.eye(4)
             T[:3, :3] = R
             T[:3, 3] = p_start + fraction * (p_end - p_start)
-            q_next = self._kinematics.ik(T, q)
+            q_next = self._kinematics.ik(T, q, restarts=False)
             jump = float(np.max(np.abs(q_next - q)))
             if jump > MAX_SAMPLE_JOINT_JUMP_RAD:
                 raise TrajectoryError(f"push line: joint jump of {jump:.2f} rad at {s_m:.3f} m along")
             q = q_next
-            xy = (float(p_table[0]), float(p_table[1]))
-            samples.append(SweepSample(s_m, xy, q.copy(), self.footprint.at(q)))
-        return PushSweep(tuple(samples), length_m)
+            qs.append(q.copy())
+        samples = tuple(
+            SweepSample(s_m, (float(p[0]), float(p[1])), q_sample, cut)
+            for (s_m, p), q_sample, cut in zip(points, qs, self.footprint.along(qs), strict=True)
+        )
+        return PushSweep(samples, length_m)
 
 
 @dataclass(frozen=True)
