@@ -4,10 +4,10 @@ Every candidate's outcome is predicted (pymunk for pushes, exact for pick-and-pl
 ``WorldState.heuristic()`` (sum of distances to the own goal region), and the lowest feasible one wins.
 Candidates that drop an object off the table are discarded; the rest are ranked and checked for
 reachability best first, so only as many as needed pay for that check. When even the best survivor
-does not lower the heuristic, planning fails rather
-than shuffle objects around (a goal too full for the last object). Actions named in ``excluded``
-(they failed in execution) are not even generated, so the next-best one is chosen instead. A pick
-is offered only with finger-clear grasp and place yaws (see :mod:`executive.planning.placement`).
+does not lower the heuristic, planning fails rather than shuffle objects around (a goal too full for
+the last object). Actions named in ``excluded`` (they failed in execution) are not even generated, so
+the next-best one is chosen instead. A pick is offered only with finger-clear grasp and place yaws
+(see :mod:`executive.planning.placement`).
 
 Tie-breaking is deterministic: scores within ``SCORE_TIE_TOLERANCE_M`` of the best count as equal;
 among those a pick-and-place beats a push (its outcome is certain, the push's only predicted), then
