@@ -2,6 +2,7 @@
 
 Prints one row per (n, seed), the per-n means and the overall ratio of push-pick to pick robot time.
 Usage: python benchmarks/compare_methods.py --objects 4,6,8 --seeds 1-5 [--jobs 2] [--json PATH]
+           [--set KEY=VALUE ...]   (config overrides for both methods, e.g. robot.push_speed_mps=0.2)
        python benchmarks/compare_methods.py --from-json PATH   (report a saved run again)
 """
 
@@ -13,6 +14,8 @@ import statistics
 from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 from typing import Any
+
+import yaml
 
 
 def _range(text: str) -> list[int]:
@@ -26,12 +29,19 @@ def _range(text: str) -> list[int]:
     return values
 
 
-def _episode(job: tuple[int, int, str]) -> dict[str, Any]:
+def _override(text: str) -> tuple[str, Any]:
+    key, sep, value = text.partition("=")
+    if not sep or not key:
+        raise argparse.ArgumentTypeError(f"{text!r}: expected KEY=VALUE")
+    return key, yaml.safe_load(value)
+
+
+def _episode(job: tuple[int, int, str, dict[str, Any]]) -> dict[str, Any]:
     from executive.config import load_config
     from executive.episode import run_episode
 
-    n, seed, method = job
-    config = load_config(None, {"scenario.n_objects": n, "seed": seed, "method": method})
+    n, seed, method, overrides = job
+    config = load_config(None, {**overrides, "scenario.n_objects": n, "seed": seed, "method": method})
     summary = run_episode(config).summary
     summary.pop("action_log")
     return summary
@@ -44,6 +54,8 @@ def main() -> None:
     parser.add_argument("--jobs", type=int, default=2)
     parser.add_argument("--json", type=Path, dest="json_path", help="save every episode's summary here")
     parser.add_argument("--from-json", type=Path, help="report the episodes saved by an earlier --json")
+    parser.add_argument("--set", type=_override, action="append", default=[], dest="overrides",
+                        help="config override KEY=VALUE (YAML value), repeatable")
     args = parser.parse_args()
     if args.from_json:
         results = json.loads(args.from_json.read_text())
@@ -51,7 +63,8 @@ def main() -> None:
         seeds = sorted({r["seed"] for r in results})
     else:
         objects, seeds = args.objects, args.seeds
-        jobs = [(n, s, m) for n in objects for s in seeds for m in ("push-pick", "pick")]
+        overrides = dict(args.overrides)
+        jobs = [(n, s, m, overrides) for n in objects for s in seeds for m in ("push-pick", "pick")]
         with ProcessPoolExecutor(max_workers=args.jobs) as pool:
             results = list(pool.map(_episode, jobs))
     report(results, objects, seeds)

@@ -150,6 +150,25 @@ class RobotConfig(_Strict):
 CARRY_CLEARANCE_M = 0.02
 
 
+class PlannerConfig(_Strict):
+    """Knobs of the push+pick planners' action set."""
+
+    push_contact_offsets_m: tuple[float, ...] = Field(
+        (0.05,),
+        min_length=1,
+        description="pushes offered per object: where along tool z (out from tool0) the arm meets it; "
+        "0.05 is the middle of the gripper palm's flat face, 0.13 the open fingers, negative the wrist",
+    )
+
+    @field_validator("push_contact_offsets_m")
+    @classmethod
+    def _on_the_arm(cls, v: tuple[float, ...]) -> tuple[float, ...]:
+        for offset in v:
+            if not -0.25 <= offset <= 0.16:
+                raise ValueError(f"{offset} m is off the arm's footprint (-0.25 to 0.16 m from tool0)")
+        return v
+
+
 class PredictionConfig(_Strict):
     """The push predictor's model (see docs/push_calibration.md)."""
 
@@ -175,6 +194,7 @@ class RunConfig(_Strict):
     scenario: ScenarioConfig = ScenarioConfig()
     robot: RobotConfig = RobotConfig()
     prediction: PredictionConfig = PredictionConfig()
+    planner: PlannerConfig = PlannerConfig()
 
     @model_validator(mode="after")
     def _carry_clears_the_objects(self) -> RunConfig:

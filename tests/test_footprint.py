@@ -83,28 +83,52 @@ def _push_start_joints(kinematics: UR5Kinematics) -> tuple[np.ndarray, KeyframeB
     return q, keyframes
 
 
-def test_the_gripper_cut_at_a_push_start_is_its_box_by_hand(
+def test_the_gripper_cut_at_a_push_start_is_its_boxes_by_hand(
     geometry: ArmGeometry, kinematics: UR5Kinematics
 ) -> None:
-    """Tool x down, tool z = +x: the box spans z 0.06 +- 0.03 (inside the band), x from tool0 to 0.16 out,
-    y +- 0.0565 (the open fingers, along the push)."""
+    """Tool x down, tool z = +x: the palm (0.06 x 0.09 x 0.10 from tool0) spans z 0.06 +- 0.03 and the
+    finger bodies (0.022 tall, 0.008 thick at y +- 0.0525, 0.10-0.16 out) z 0.06 +- 0.011: all inside
+    the band, so their cuts are their outlines seen from above."""
     q, _ = _push_start_joints(kinematics)
     cuts = {f.link: f.polygon_table for f in ArmFootprint(geometry, T_TB, H).at(q)}
-    gripper = cuts["gripper"]
-    assert gripper.min(axis=0) == pytest.approx([0.44, -0.20 - GRIPPER_BOX.half_y_m], abs=1e-4)
+    palm = cuts["gripper_palm"]
+    assert palm.min(axis=0) == pytest.approx([0.44, -0.20 - 0.045], abs=1e-4)
+    assert palm.max(axis=0) == pytest.approx([0.54, -0.20 + 0.045], abs=1e-4)
+    assert _area(palm) == pytest.approx(0.10 * 0.09, rel=1e-3)
+    low, high = sorted((cuts["gripper_finger_left"], cuts["gripper_finger_right"]), key=lambda c: c[0, 1])
+    assert low.min(axis=0) == pytest.approx([0.54, -0.20 - 0.0565], abs=1e-4)
+    assert low.max(axis=0) == pytest.approx([0.60, -0.20 - 0.0485], abs=1e-4)
+    assert high.min(axis=0) == pytest.approx([0.54, -0.20 + 0.0485], abs=1e-4)
+    assert _area(high) == pytest.approx(0.06 * 0.008, rel=1e-3)
+    # The bounding box (clearance checks) is not part of the footprint.
+    assert "gripper" not in cuts
     far_corner = [0.44 + GRIPPER_BOX.length_m, -0.20 + GRIPPER_BOX.half_y_m]
-    assert gripper.max(axis=0) == pytest.approx(far_corner, abs=1e-4)
-    assert _area(gripper) == pytest.approx(GRIPPER_BOX.length_m * 2 * GRIPPER_BOX.half_y_m, rel=1e-3)
+    assert high.max(axis=0) == pytest.approx(far_corner, abs=1e-4)
 
 
 def test_a_link_wholly_inside_the_band_cuts_to_its_mesh_outline(
     geometry: ArmGeometry, kinematics: UR5Kinematics
 ) -> None:
     """wrist_3 (the flange cylinder about tool z) spans z 0.06 +- 0.045 at push height: all of it is in
-    the band, so its cut is the hull of its mesh vertices seen from above: about 0.075 m wide (its
+    the band, so its cut is the hull of its mesh seen from above: about 0.075 m wide (its
     diameter, across tool z) by 0.035 m (its length, from tool0 back toward the base)."""
     q, _ = _push_start_joints(kinematics)
-    points = geometry.points_base(q)["wrist_3_link"] @ T_TB[:3, :3].T + T_TB[:3, 3]
+    # The raw mesh vertices, straight from the URDF's STL, not the hull the footprint uses.
+    import pinocchio as pin
+
+    from executive.motion.kinematics import ur5_mesh_search_dir, ur5_urdf_path
+
+    model = pin.buildModelFromUrdf(str(ur5_urdf_path()))
+    meshes = pin.buildGeomFromUrdf(model, str(ur5_urdf_path()), pin.GeometryType.COLLISION,
+                                   package_dirs=[str(ur5_mesh_search_dir())])
+    data, mesh_data = model.createData(), pin.GeometryData(meshes)
+    pin.forwardKinematics(model, data, q)
+    pin.updateGeometryPlacements(model, data, meshes, mesh_data)
+    index = next(i for i, g in enumerate(meshes.geometryObjects)
+                 if model.frames[g.parentFrame].name == "wrist_3_link")
+    M = mesh_data.oMg[index]
+    raw = np.asarray(meshes.geometryObjects[index].geometry.vertices())
+    points = (raw @ np.asarray(M.rotation).T + np.asarray(M.translation)) @ T_TB[:3, :3].T + T_TB[:3, 3]
     assert points[:, 2].min() > 0.0 and points[:, 2].max() < H
     expected = cv2.convexHull(points[:, :2].astype(np.float32)).reshape(-1, 2)
     cut = {f.link: f.polygon_table for f in ArmFootprint(geometry, T_TB, H).at(q)}["wrist_3_link"]
@@ -121,7 +145,7 @@ def test_links_high_above_the_band_are_not_in_the_footprint(
 ) -> None:
     q, _ = _push_start_joints(kinematics)
     links = {f.link for f in ArmFootprint(geometry, T_TB, H).at(q)}
-    assert {"gripper", "wrist_3_link", "wrist_2_link"} <= links
+    assert {"gripper_palm", "gripper_finger_left", "wrist_3_link", "wrist_2_link"} <= links
     assert "forearm_link" not in links  # the elbow-up push posture keeps the forearm over the objects
     home = np.asarray(CONFIG.robot.home_joints_rad)
     assert ArmFootprint(geometry, T_TB, H).at(home) == ()  # home is 0.4 m up
@@ -139,7 +163,7 @@ def test_the_sweep_changes_shape_along_a_long_push(geometry: ArmGeometry, kinema
     shape = {s.s_m: {f.link: f.polygon_table - np.asarray(s.p_table_tool) for f in s.footprints}
              for s in (first, last)}
     a, b = shape[first.s_m], shape[last.s_m]
-    assert np.sort(a["gripper"], axis=0) == pytest.approx(np.sort(b["gripper"], axis=0), abs=1e-4)
+    assert np.sort(a["gripper_palm"], axis=0) == pytest.approx(np.sort(b["gripper_palm"], axis=0), abs=1e-4)
     assert np.sort(a["wrist_2_link"], axis=0) == pytest.approx(np.sort(b["wrist_2_link"], axis=0), abs=1e-4)
     assert np.abs(sweep.samples[0].q_rad - sweep.samples[-1].q_rad)[4] > 0.5  # type: ignore[operator]
     wrist_1_a, wrist_1_b = np.sort(a["wrist_1_link"], axis=0), np.sort(b["wrist_1_link"], axis=0)

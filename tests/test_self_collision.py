@@ -49,7 +49,7 @@ def kinematics() -> UR5Kinematics:
 
 @pytest.fixture(scope="module")
 def arm() -> ArmGeometry:
-    return ArmGeometry()
+    return ArmGeometry(convex_hulls=False)  # the meshes' own vertices
 
 
 def _link_points_tool(

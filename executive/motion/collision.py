@@ -1,9 +1,10 @@
-"""The arm's collision geometry as points: the URDF's collision meshes plus the gripper's box.
+"""The arm's collision geometry as points: the URDF's collision meshes plus the gripper's boxes.
 
 Used to keep every planned configuration off the table before anything moves (the PyBullet driver
-otherwise finds out by driving a wrist into it). The meshes come from the same example-robot-data URDF
-that kinematics and PyBullet load; the gripper is not in that URDF, so its bounding box (the palm and the
-open fingers of executive/drivers/assets/gripper_2f85.urdf) is added on tool0.
+otherwise finds out by driving a wrist into it) and to cut the push footprint. The meshes come from the
+same example-robot-data URDF that kinematics and PyBullet load; the gripper is not in that URDF, so its
+bounding box and its real boxes (the palm and the open fingers of
+executive/drivers/assets/gripper_2f85.urdf) are added on tool0.
 """
 
 from __future__ import annotations
@@ -70,14 +71,59 @@ def _edges(obj: pin.GeometryObject, n_vertices: int) -> NDArray[np.int64]:
     return np.asarray(np.unique(np.sort(pairs, axis=1), axis=0), dtype=np.int64)
 
 
-class ArmGeometry:
-    """All collision vertices of the arm's links (and the gripper box) for a joint configuration.
+def _hull(vertices: NDArray[np.float64]) -> tuple[NDArray[np.float64], NDArray[np.int64]]:
+    """3D convex hull: its vertices and its triangles' unique edges.
 
-    ``edges[link]`` indexes vertex pairs whose segments lie on (meshes) or in (the boxes) the solid, so
+    PyBullet collides a dynamic body's mesh as its convex hull, and a pusher can never reach into a
+    link's concavities: the hull is what pushes.
+    """
+    import open3d as o3d  # heavy import, only where hulls are built
+
+    cloud = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(vertices))
+    mesh, _ = cloud.compute_convex_hull()
+    points = np.asarray(mesh.vertices, dtype=np.float64)
+    triangles = np.asarray(mesh.triangles, dtype=np.int64)
+    pairs = np.concatenate([triangles[:, [0, 1]], triangles[:, [1, 2]], triangles[:, [2, 0]]])
+    return points, np.asarray(np.unique(np.sort(pairs, axis=1), axis=0), dtype=np.int64)
+
+
+def _box_corners(centre: tuple[float, float, float], size: tuple[float, float, float]) -> NDArray[np.float64]:
+    c, h = np.asarray(centre), 0.5 * np.asarray(size)
+    return np.array([c + h * (sx, sy, sz) for sx in (-1, 1) for sy in (-1, 1) for sz in (-1, 1)])
+
+
+# The boxes of executive/drivers/assets/gripper_2f85.urdf in tool0 (fingers open): the palm, and each
+# finger's body (the pads sit behind the bodies, between the fingers). The footprint uses these; the
+# clearance checks use the bounding GripperBox.
+GRIPPER_PARTS: dict[str, NDArray[np.float64]] = {
+    "gripper_palm": _box_corners((0.0, 0.0, 0.05), (0.06, 0.09, 0.10)),
+    "gripper_finger_left": _box_corners((0.0, 0.0525, 0.13), (0.022, 0.008, 0.06)),
+    "gripper_finger_right": _box_corners((0.0, -0.0525, 0.13), (0.022, 0.008, 0.06)),
+}
+
+
+@dataclass(frozen=True, eq=False)
+class _Part:
+    """Vertices (and edges) of one solid, in its frame: a URDF collision geometry or tool0."""
+
+    geometry_index: int | None  # None: rigid with tool0
+    vertices: NDArray[np.float64]
+    edges: NDArray[np.int64]
+
+
+class ArmGeometry:
+    """The collision solids of the arm's links (convex hulls of the URDF meshes) and of the gripper.
+
+    Parts by name: each link's (``forearm_link`` ...), ``gripper`` (the gripper's bounding box, for
+    clearance checks) and ``gripper_palm``/``gripper_finger_left``/``gripper_finger_right`` (its real
+    boxes, for the push footprint). ``edges[name]`` indexes vertex pairs of hull edges, so
     cross-sections can be cut from them (see :mod:`executive.planning.footprint`).
     """
 
-    def __init__(self, gripper: GripperBox = GRIPPER_BOX, tool_frame: str = "tool0") -> None:
+    def __init__(
+        self, gripper: GripperBox = GRIPPER_BOX, tool_frame: str = "tool0", convex_hulls: bool = True
+    ) -> None:
+        """``convex_hulls=False`` keeps the raw mesh vertices and triangle edges (for inspection)."""
         urdf = str(ur5_urdf_path())
         self._model = pin.buildModelFromUrdf(urdf)
         self._data = self._model.createData()
@@ -86,39 +132,45 @@ class ArmGeometry:
         )
         self._geometry_data = pin.GeometryData(self._geometry)
         self._tool_id = int(self._model.getFrameId(tool_frame))
-        self._vertices: list[NDArray[np.float64]] = []
-        self.link_names: list[str] = []
-        self.edges: dict[str, NDArray[np.int64]] = {}
-        for obj in self._geometry.geometryObjects:
-            vertices = _vertices(obj)
+        self._parts: dict[str, _Part] = {}
+        for index, obj in enumerate(self._geometry.geometryObjects):
             name = str(self._model.frames[obj.parentFrame].name)
-            self._vertices.append(vertices)
-            self.link_names.append(name)
-            self.edges[name] = _edges(obj, len(vertices))
-        self._gripper_tool = gripper.corners_tool()
-        self.edges["gripper"] = _all_pairs(len(self._gripper_tool))
+            raw = _vertices(obj)
+            if len(raw) <= 8:  # a box
+                vertices, edges = raw, _all_pairs(len(raw))
+            elif convex_hulls:
+                vertices, edges = _hull(raw)
+            else:
+                vertices, edges = raw, _edges(obj, len(raw))
+            self._parts[name] = _Part(index, vertices, edges)
+        boxes = {"gripper": gripper.corners_tool(), **GRIPPER_PARTS}
+        for name, corners in boxes.items():
+            self._parts[name] = _Part(None, corners, _all_pairs(len(corners)))
+        self.part_names = tuple(self._parts)
+        self.edges = {name: part.edges for name, part in self._parts.items()}
 
     def placements_base(self, q: JointVector) -> dict[str, tuple[NDArray[np.float64], NDArray[np.float64]]]:
-        """Each link's collision geometry placement (rotation, translation) in the base frame."""
+        """Each part's placement (rotation, translation) in the base frame."""
         q = np.asarray(q, dtype=np.float64)
         pin.forwardKinematics(self._model, self._data, q)
         pin.updateGeometryPlacements(self._model, self._data, self._geometry, self._geometry_data)
-        out: dict[str, tuple[NDArray[np.float64], NDArray[np.float64]]] = {}
-        for index, name in enumerate(self.link_names):
-            placement = self._geometry_data.oMg[index]
-            out[name] = (np.array(placement.rotation), np.array(placement.translation))
         T_base_tool = pin.updateFramePlacement(self._model, self._data, self._tool_id)
-        out["gripper"] = (np.array(T_base_tool.rotation), np.array(T_base_tool.translation))
+        tool = (np.array(T_base_tool.rotation), np.array(T_base_tool.translation))
+        out: dict[str, tuple[NDArray[np.float64], NDArray[np.float64]]] = {}
+        for name, part in self._parts.items():
+            if part.geometry_index is None:
+                out[name] = tool
+            else:
+                placement = self._geometry_data.oMg[part.geometry_index]
+                out[name] = (np.array(placement.rotation), np.array(placement.translation))
         return out
 
     def vertices_local(self, name: str) -> NDArray[np.float64]:
-        """A link's collision vertices in its own geometry frame (the gripper box's in tool0)."""
-        if name == "gripper":
-            return self._gripper_tool
-        return self._vertices[self.link_names.index(name)]
+        """A part's vertices in its own frame (the gripper's in tool0)."""
+        return self._parts[name].vertices
 
     def points_base(self, q: JointVector) -> dict[str, NDArray[np.float64]]:
-        """Collision vertices in the base frame, by link name ("gripper" for the gripper box)."""
+        """Every part's vertices in the base frame, by name."""
         return {
             name: self.vertices_local(name) @ R.T + t for name, (R, t) in self.placements_base(q).items()
         }

@@ -26,7 +26,10 @@ MIN_POLYGON_AREA_M2 = 1e-6  # slivers (a link grazing the band) are left out: py
 # arm stay above the objects' tops (0.115 m) whenever the tool is at push height in front of the robot.
 RIGID_ROTATION_TOLERANCE = 1e-6  # rotation matrix entries: 1e-6 moves a point 0.3 m out by 0.3 um
 RIGID_HEIGHT_TOLERANCE_M = 1e-6
-DEFAULT_LINKS = ("forearm_link", "wrist_1_link", "wrist_2_link", "wrist_3_link", "ee_link", "gripper")
+DEFAULT_LINKS = (
+    "forearm_link", "wrist_1_link", "wrist_2_link", "wrist_3_link",
+    "gripper_palm", "gripper_finger_left", "gripper_finger_right",
+)
 
 
 @dataclass(frozen=True, eq=False)

@@ -79,9 +79,13 @@ class GreedyPlanner:
     def predictor(self) -> PushPredictor:
         return self._predictor
 
-    def push_for(self, world: WorldState, object_id: int) -> PushAction | None:
-        """The planner's push of one object toward its goal; None when it has no clear start."""
-        line = self._push_lines.line(world, object_id)
+    def push_for(
+        self, world: WorldState, object_id: int, contact_out_m: float | None = None
+    ) -> PushAction | None:
+        """The planner's push of one object toward its goal, the object met ``contact_out_m`` out from
+        tool0 (default: the first of ``planner.push_contact_offsets_m``); None without a clear start."""
+        offset_m = self._config.planner.push_contact_offsets_m[0] if contact_out_m is None else contact_out_m
+        line = self._push_lines.line(world, object_id, offset_m)
         if line is None:
             log.debug("push of object %d: no clear, reachable start within %.2f m", object_id, MAX_BACKOFF_M)
             return None
@@ -101,15 +105,16 @@ class GreedyPlanner:
                     scored.append(pick)
             if ("push", object_id) in excluded:
                 continue
-            push = self.push_for(world, object_id)
-            if push is None:
-                continue
-            try:
-                after = self._predictor.predict(world, push)
-            except TrajectoryError as err:
-                log.debug("push of object %d: the arm cannot follow its line: %s", object_id, err)
-                continue
-            scored.append(ScoredAction(push, after, after.heuristic()))
+            for offset_m in self._config.planner.push_contact_offsets_m:
+                push = self.push_for(world, object_id, offset_m)
+                if push is None:
+                    continue
+                try:
+                    after = self._predictor.predict(world, push)
+                except TrajectoryError as err:
+                    log.debug("push of object %d: the arm cannot follow its line: %s", object_id, err)
+                    continue
+                scored.append(ScoredAction(push, after, after.heuristic()))
         return scored
 
     def _safe(self, world: WorldState, candidate: ScoredAction, allow_boxing_in: bool = False) -> bool:

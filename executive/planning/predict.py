@@ -4,9 +4,9 @@ Each cylinder is a dynamic disc held back by planar friction against the table: 
 gear joint to the static body, with no position correction (``max_bias = 0``) and forces capped at
 Coulomb friction. The pusher is the arm itself: a kinematic body carrying one polygon per link, the
 links' cut through the objects' height band (:mod:`executive.planning.sweep`), moved along the push
-line at the push speed and re-shaped at every sweep sample as the joints move; then the objects are
-left to settle. A fresh space per call with a fixed timestep and step count makes every prediction
-deterministic and independent of the previous one.
+line at the push speed (accelerating and decelerating like the arm) and re-shaped at every sweep
+sample as the joints move; then the objects are left to settle. A fresh space per call with a fixed
+timestep and step count makes every prediction deterministic and independent of the previous one.
 
 The pair friction coefficients and the contact shape come from :class:`PushModelParams` (fitted by
 ``executive calibrate-push``; the physics-implied defaults follow Bullet's product rule). pymunk
@@ -17,6 +17,7 @@ object-object pair's and the pusher's is chosen to give the pusher-object pair.
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 
 import pymunk
 
@@ -50,6 +51,45 @@ def objects_off_table(world: WorldState, table: TableConfig, margin_m: float = 0
     )
 
 
+@dataclass(frozen=True)
+class _Trapezoid:
+    """The push line's path: accelerate, cruise at the push speed, decelerate (the arm's Cartesian
+    line, planned by ruckig with the linear acceleration limit), so a pushed disc stops with the arm
+    rather than coasting off a pusher that halts at once."""
+
+    length_m: float
+    speed_mps: float
+    acceleration_mps2: float
+
+    @property
+    def ramp_s(self) -> float:
+        return min(self.speed_mps / self.acceleration_mps2, math.sqrt(self.length_m / self.acceleration_mps2))
+
+    @property
+    def peak_mps(self) -> float:
+        return self.acceleration_mps2 * self.ramp_s
+
+    @property
+    def duration_s(self) -> float:
+        ramp_m = self.peak_mps * self.ramp_s  # both ramps together
+        return 2.0 * self.ramp_s + max(self.length_m - ramp_m, 0.0) / self.peak_mps
+
+    def s_at(self, t_s: float) -> float:
+        a, ramp, peak, total = self.acceleration_mps2, self.ramp_s, self.peak_mps, self.duration_s
+        if t_s <= ramp:
+            return 0.5 * a * t_s * t_s
+        if t_s >= total:
+            return self.length_m
+        if t_s >= total - ramp:
+            left = total - t_s
+            return self.length_m - 0.5 * a * left * left
+        return 0.5 * a * ramp * ramp + peak * (t_s - ramp)
+
+
+def _trapezoid(length_m: float, speed_mps: float, acceleration_mps2: float) -> _Trapezoid:
+    return _Trapezoid(max(length_m, 1e-9), speed_mps, acceleration_mps2)
+
+
 class PushPredictor:
     """Outcome of a push on the table, in the table frame."""
 
@@ -58,6 +98,7 @@ class PushPredictor:
         self._radius_m = config.object_spec.radius_m
         self._mass_kg = config.object_spec.mass_kg
         self._sweeps = sweeps
+        self._acceleration_mps2 = config.robot.limits.linear_acceleration_mps2
         self.params = params.validated()
         self._object_friction = max(math.sqrt(params.object_object_mu), MIN_SHAPE_FRICTION)
         self._pusher_friction = params.pusher_object_mu / self._object_friction
@@ -90,20 +131,24 @@ class PushPredictor:
         current = sweep.at(0.0)
         self._shape(space, pusher, shapes, current)
 
-        n_push = min(MAX_PUSH_STEPS, math.ceil(length_m / (action.speed_mps * TIMESTEP_S)))
-        if n_push > 0:
-            # Exact arrival at the push end: the speed is rounded, not the distance.
-            duration_s = n_push * TIMESTEP_S
-            pusher.velocity = ((ex - sx) / duration_s, (ey - sy) / duration_s)
+        profile = _trapezoid(length_m, action.speed_mps, self._acceleration_mps2)
+        n_push = min(MAX_PUSH_STEPS, math.ceil(profile.duration_s / TIMESTEP_S))
+        if n_push > 0 and length_m > 0.0:
+            ux, uy = (ex - sx) / length_m, (ey - sy) / length_m
+            dt_s = profile.duration_s / n_push  # exact arrival at the push end
             upcoming = list(sweep.samples[1:])
+            s_m = 0.0
             for i in range(n_push):
-                s_m = length_m * i / n_push
                 if upcoming and upcoming[0].s_m <= s_m + 1e-12:
                     while len(upcoming) > 1 and upcoming[1].s_m <= s_m + 1e-12:
                         upcoming.pop(0)
                     current = upcoming.pop(0)
                     self._shape(space, pusher, shapes, current)
-                space.step(TIMESTEP_S)
+                s_next = profile.s_at(dt_s * (i + 1))
+                speed = (s_next - s_m) / dt_s
+                pusher.velocity = (speed * ux, speed * uy)
+                space.step(dt_s)
+                s_m = s_next
         pusher.velocity = (0.0, 0.0)
         n_settle = math.ceil(SETTLE_MAX_S / TIMESTEP_S)
         for i in range(n_settle):

@@ -1,11 +1,12 @@
 """Where a push of one object starts and ends, from the arm's real footprint.
 
-The object is aimed at the gripper's flat outer face (``contact_out_m`` out along tool z from tool0),
-where a push stays straight; the forearm and wrist, nearer the base, sweep its neighbours. The start is
-first placed so the footprint's front is ``START_CLEARANCE_M`` behind the object; where the arm,
-coming down there, would land on any object, it is moved back along the push (the paper's search in
-the reverse direction of the push) until the footprint at the start clears every object, up to
-``MAX_BACKOFF_M``. Each candidate start is checked with the footprint of the joints the robot would
+The object is aimed at a point ``contact_out_m`` out along tool z from tool0 (by default the middle of
+the gripper palm's flat face, ``planner.push_contact_offsets_m``), where a push stays straight; the
+forearm and wrist, nearer the base, sweep its neighbours. The start is first placed so the
+footprint's front is ``START_CLEARANCE_M`` behind the object; where the arm, coming down there, would
+land on any object (closer than ``LANDING_MARGIN_M``), it is moved back along the push (the paper's
+search in the reverse direction of the push) until the footprint at the start clears every object, up
+to ``MAX_BACKOFF_M``. Each candidate start is checked with the footprint of the joints the robot would
 really reach there. The end is where tool0 leaves the object's centre on its goal centre.
 """
 
@@ -32,7 +33,7 @@ from executive.world import WorldState
 
 log = logging.getLogger(__name__)
 
-CONTACT_OUT_M = 0.08  # the middle of the open gripper's 0.16 m outer face, out from tool0 along tool z
+CONTACT_OUT_M = 0.05  # the middle of the gripper palm's 0.10 m face, out from tool0 along tool z
 START_CLEARANCE_M = 0.01  # the footprint's front comes down this far behind the pushed object
 LANDING_MARGIN_M = 0.005  # and nothing of the arm at the start comes closer than this to any object
 BACKOFF_STEP_M = 0.01

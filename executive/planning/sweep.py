@@ -27,7 +27,9 @@ from executive.planning.actions import PushAction
 from executive.planning.footprint import ArmFootprint, LinkFootprint
 
 SWEEP_SAMPLE_SPACING_M = 0.04
-MAX_SAMPLE_JOINT_JUMP_RAD = 0.5  # between 2 cm samples of a straight line: more means a branch switch
+# Between samples of a straight line the joints move smoothly; more than this per metre of line means
+# the IK switched solutions (0.5 rad between 2 cm samples), which the 125 Hz line would refuse too.
+MAX_JOINT_RATE_RAD_PER_M = 25.0
 CACHE_SIZE = 512
 SEED_CELL_M = 0.10
 SEED_CELL_RAD = math.radians(30.0)
@@ -155,7 +157,7 @@ class ArmSweeps:
             T[:3, 3] = p_start + fraction * (p_end - p_start)
             q_next = self._kinematics.ik(T, q, restarts=False)
             jump = float(np.max(np.abs(q_next - q)))
-            if jump > MAX_SAMPLE_JOINT_JUMP_RAD:
+            if jump > MAX_JOINT_RATE_RAD_PER_M * self._spacing_m:
                 raise TrajectoryError(f"push line: joint jump of {jump:.2f} rad at {s_m:.3f} m along")
             q = q_next
             qs.append(q.copy())
