@@ -42,9 +42,7 @@ def _episode(job: tuple[int, int, str, dict[str, Any]]) -> dict[str, Any]:
 
     n, seed, method, overrides = job
     config = load_config(None, {**overrides, "scenario.n_objects": n, "seed": seed, "method": method})
-    summary = run_episode(config).summary
-    summary.pop("action_log")
-    return summary
+    return run_episode(config).summary
 
 
 def main() -> None:
@@ -105,6 +103,20 @@ def report(results: list[dict[str, Any]], objects: list[int], seeds: list[int]) 
         print(f"ratio over the {len(both)} scenes both methods sorted: {pp / pk:.3f}")
     total = len(objects) * len(seeds)
     print(f"sorted: push-pick {n_sorted['push-pick']}/{total}, pick {n_sorted['pick']}/{total}")
+    off = {m: sum(len(r.get("off_table", [])) for r in results if r["method"] == m)
+           for m in ("push-pick", "pick")}
+    print(f"objects off the table at the end: push-pick {off['push-pick']}, pick {off['pick']}")
+    planning = [a["planning_time_s"] for r in results if r["method"] == "push-pick"
+                for a in r.get("action_log", []) if "planning_time_s" in a]
+    if planning:
+        print(f"greedy decision time: median {statistics.median(planning):.3f} s, max {max(planning):.3f} s "
+              f"over {len(planning)} decisions")
+    gaps = [abs(a["achieved_heuristic"] - a["predicted_heuristic"]) for r in results
+            if r["method"] == "push-pick" for a in r.get("action_log", [])
+            if a["kind"] == "push" and a["achieved_heuristic"] is not None and not a["failure"]]
+    if gaps:
+        print(f"pushes: {len(gaps)}, |achieved - predicted heuristic| median "
+              f"{statistics.median(gaps):.3f} m, mean {statistics.mean(gaps):.3f} m")
 
 
 if __name__ == "__main__":

@@ -23,6 +23,7 @@ from executive.motion.kinematics import UR5Kinematics
 from executive.perception.protocol import GroundTruthSource
 from executive.perception.truth import TruthPerception
 from executive.planning.factory import make_planners
+from executive.planning.predict import objects_off_table
 from executive.report import ActionRecord, EpisodeLog
 from executive.scenario import Scene, T_table_base, episode_rngs, generate_scene
 from executive.trees import load_tree
@@ -135,6 +136,7 @@ def _summary(
         "perception": context.perception.name,
         "sorted": final.all_sorted(),
         "misplaced": list(final.misplaced()),
+        "off_table": list(objects_off_table(final, config.table)),
         "outcome": outcome,
         "actions": log.counts_by_kind(),
         "robot_time_s": round(sum(r.robot_time_s for r in log.actions), 4),

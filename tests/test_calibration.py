@@ -35,7 +35,9 @@ from executive.planning.push_model import PushModelParams, load_params
 from executive.world import ObjectState
 
 BASE = config_from_dict({})
-TRUTH = replace(load_params(None), table_object_mu=0.35, pusher_object_mu=0.3)
+# Physics-implied parameters, not the packaged fit: the test must not depend on the shipped model.
+PHYSICS = PushModelParams.from_config(BASE)
+TRUTH = replace(PHYSICS, table_object_mu=0.35, pusher_object_mu=0.3)
 
 
 def _logged(objects: tuple[ObjectState, ...]) -> tuple[LoggedObject, ...]:
@@ -117,7 +119,7 @@ def test_a_broken_json_line_is_named(tmp_path: Path, synthetic_log: list[PushRec
 
 
 def test_the_fit_recovers_known_parameters_and_reduces_the_error(synthetic_log: list[PushRecord]) -> None:
-    start = load_params(None)
+    start = PHYSICS
     assert (start.table_object_mu, start.pusher_object_mu) != (0.35, 0.3)
     result = fit_params(synthetic_log, start, names=("table_object_mu", "pusher_object_mu"), max_evals=40)
     assert result.params.table_object_mu == pytest.approx(0.35, abs=0.04)

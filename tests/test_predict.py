@@ -178,3 +178,29 @@ def test_greedy_discards_a_push_that_drives_another_object_off_the_table() -> No
     assert push_0.predicted_heuristic == 0.0
     assert all(c.predicted_heuristic > 0.0 for c in candidates if c is not push_0)
     assert planner.plan(world, np.random.default_rng(0)).chosen is not push_0
+
+
+def test_the_planner_predicts_with_the_packaged_fitted_model_unless_configured(tmp_path: object) -> None:
+    """The default run uses the calibration's output (executive/data/push_model.json), not the physics
+    defaults; ``prediction.model_path`` replaces it, and a bad file is refused with its name."""
+    import json
+    from importlib import resources
+    from pathlib import Path
+
+    from executive.config import ConfigError
+    from executive.planning.push_model import load_params, save_params
+
+    packaged = json.loads(resources.files("executive").joinpath("data/push_model.json").read_text())
+    assert packaged["fit"]["pushes"] >= 200 and "holdout" in packaged["fit"]["errors_m"]
+    kinematics = UR5Kinematics()
+    T = T_table_base(CONFIG.mounting)
+    default = make_push_model(CONFIG, T, kinematics, make_keyframes(CONFIG, T, kinematics))
+    assert default.predictor.params == load_params(None) != PushModelParams.from_config(CONFIG)
+    custom = Path(str(tmp_path)) / "model.json"
+    save_params(custom, PushModelParams(table_object_mu=0.5))
+    configured = config_from_dict({"prediction": {"model_path": str(custom)}})
+    model = make_push_model(configured, T, kinematics, make_keyframes(configured, T, kinematics))
+    assert model.predictor.params.table_object_mu == 0.5
+    custom.write_text('{"format": 1, "params": {"table_object_mu": -1}}')
+    with pytest.raises(ConfigError, match=r"model.json: params.footprint_margin_m: missing"):
+        make_push_model(configured, T, kinematics, make_keyframes(configured, T, kinematics))

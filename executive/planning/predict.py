@@ -28,7 +28,8 @@ from executive.planning.sweep import PushSweep, SweepSample, SweepSource
 from executive.world import WorldState
 
 GRAVITY_MPS2 = 9.81
-TIMESTEP_S = 1.0 / 120.0  # 0.8 mm of pusher travel per step at 0.1 m/s: finer than any contact we care for
+# 2.5 mm of pusher travel per step at 0.15 m/s: on the calibration log, the same errors as 1/120 s
+TIMESTEP_S = 1.0 / 60.0
 SETTLE_MAX_S = 0.5  # Coulomb friction stops a 0.1 m/s disc within ~30 ms; this bounds the tail
 SETTLE_SPEED_MPS = 1e-4
 SETTLE_CHECK_EVERY = 6

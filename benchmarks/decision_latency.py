@@ -1,0 +1,83 @@
+"""Greedy planner decision time against the number of objects: the first decision of seeded scenes.
+
+The first decision is the costliest of an episode (every object misplaced, so every push and pick is
+generated and predicted). One planner serves all scenes, as in a long-running executive (its IK warm
+starts carry over; sweeps of new lines do not), after one warm-up decision. Wall time on this
+machine; prints figures, asserts nothing.
+
+Usage: python benchmarks/decision_latency.py [--objects 3-10] [--seeds 1-10] [--json PATH]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import platform
+import statistics
+import time
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from executive.config import load_config
+from executive.motion.generator import MotionGenerator
+from executive.motion.kinematics import UR5Kinematics
+from executive.planning.actions import PlanningError
+from executive.planning.factory import make_planners
+from executive.scenario import T_table_base, episode_rngs, generate_scene
+
+
+def _range(text: str) -> list[int]:
+    values: list[int] = []
+    for part in text.split(","):
+        lo, _, hi = part.partition("-")
+        values.extend(range(int(lo), int(hi or lo) + 1))
+    return values
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0] if __doc__ else None)
+    parser.add_argument("--objects", type=_range, default=_range("3-10"))
+    parser.add_argument("--seeds", type=_range, default=_range("1-10"))
+    parser.add_argument("--json", type=Path, dest="json_path")
+    args = parser.parse_args()
+    base = load_config(None)
+    T = T_table_base(base.mounting)
+    motion = MotionGenerator(UR5Kinematics(), base.robot.limits, base.robot.control_rate_hz)
+    planner = make_planners(base, T, motion)["greedy"]
+    warm_up = generate_scene(base.scenario, np.random.default_rng(0)).world()
+    planner.plan(warm_up, np.random.default_rng(0))
+
+    rows: list[dict[str, Any]] = []
+    print(f"{'n':>3} {'decisions':>9} {'median ms':>10} {'p90 ms':>8} {'max ms':>8}  chosen")
+    for n in args.objects:
+        config = load_config(None, {"scenario.n_objects": n})
+        times_ms: list[float] = []
+        kinds: dict[str, int] = {}
+        for seed in args.seeds:
+            scene_rng, plan_rng = episode_rngs(seed)
+            world = generate_scene(config.scenario, scene_rng).world()
+            t0 = time.perf_counter()
+            try:
+                kind = planner.plan(world, plan_rng).chosen.action.kind
+            except PlanningError:
+                kind = "none"
+            times_ms.append(1000.0 * (time.perf_counter() - t0))
+            kinds[kind] = kinds.get(kind, 0) + 1
+        row = {
+            "objects": n, "decisions": len(times_ms),
+            "median_ms": statistics.median(times_ms), "p90_ms": float(np.percentile(times_ms, 90)),
+            "max_ms": max(times_ms), "chosen": kinds,
+        }
+        rows.append(row)
+        chosen = ", ".join(f"{k} {v}" for k, v in sorted(kinds.items()))
+        print(f"{n:>3} {len(times_ms):>9} {row['median_ms']:>10.1f} {row['p90_ms']:>8.1f} "
+              f"{row['max_ms']:>8.1f}  {chosen}")
+    if args.json_path:
+        payload = {"machine": platform.processor() or platform.machine(), "rows": rows}
+        args.json_path.write_text(json.dumps(payload, indent=2) + "\n")
+
+
+if __name__ == "__main__":
+    main()
