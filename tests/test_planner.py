@@ -360,3 +360,40 @@ def test_reachability_checks_self_collision_at_every_keyframe_and_along_joint_mo
     assert not ReachabilityCheck(
         motion, HOME, CONFIG.robot.push_posture_joints_rad, self_collision=refusing
     ).ok(pick)
+
+
+def test_greedy_frees_a_boxed_in_object_by_moving_a_sorted_neighbour(
+    planners: dict[str, GreedyPlanner | PickOnlyPlanner],
+) -> None:
+    """A red object left inside the blue goal among blue ones that leave its open fingers no yaw, with
+    its pushes withheld: no action improves, so the planner moves a blue neighbour within the blue goal
+    (heuristic unchanged) to a spot that gives the red one a clear grasp, instead of giving up."""
+    from executive.planning.grasp import misplaced_without_grasp
+
+    greedy = planners["greedy"]
+    assert isinstance(greedy, GreedyPlanner)
+    blue_goal = GoalRegion(Colour.BLUE, (0.50, -0.05), 0.13)  # room for the moved one at its rim
+    centre = blue_goal.p_table_centre
+    ring = [(centre[0] + 0.072 * math.cos(a), centre[1] + 0.072 * math.sin(a))
+            for a in np.radians([0, 72, 144, 216, 288])]
+    objects = (ObjectState(0, Colour.RED, centre),
+               *(ObjectState(i + 1, Colour.BLUE, p) for i, p in enumerate(ring)))
+    world = WorldState(objects, (RED_GOAL, blue_goal))
+    clearance = FingerClearance(greedy.keyframes, R)
+    assert misplaced_without_grasp(world, clearance) == (0,)
+    rng = np.random.default_rng(0)
+    reach_m = clearance.fingers.reach_m(R)
+    moved: list[int] = []
+    for _ in range(5):
+        move = greedy.plan(world, rng, excluded=frozenset({("push", 0)})).chosen
+        if move.action.object_id == 0:
+            break
+        # A blue one, kept in the blue goal (same heuristic), put out of the fingers' reach.
+        assert move.action.kind == "pick" and move.action.object_id not in moved
+        assert move.predicted_heuristic == pytest.approx(world.heuristic())
+        p_new = move.predicted.object(move.action.object_id).p_table_object
+        assert blue_goal.contains(p_new) and math.dist(p_new, centre) >= reach_m
+        moved.append(move.action.object_id)
+        world = move.predicted
+    assert move.action.object_id == 0 and 1 <= len(moved) <= 4
+    assert misplaced_without_grasp(world, clearance) == ()

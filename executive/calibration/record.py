@@ -302,7 +302,13 @@ def execute_case(case: PushCase) -> PushRecord:
     motion = motion_for(config)
     home = np.asarray(config.robot.home_joints_rad, dtype=np.float64)
     try:
-        ReachabilityCheck(motion, home, config.robot.push_posture_joints_rad).solve(action)
+        # The planner's own check (IK chain, table clearance of every link, self-collision), so the
+        # benchmark executes only pushes the planner could choose.
+        check = planner_for(config).feasibility
+        if isinstance(check, ReachabilityCheck):
+            check.solve(action)
+        elif not check.ok(action):
+            raise TrajectoryError("rejected by the planner's feasibility check")
         chain = StepChain(motion, home, config.robot.gripper.actuation_time_s)
         for phase in PHASES:
             _phase_steps(chain, action, config, phase)

@@ -37,6 +37,11 @@ class FingerGeometry:
     def centre_m(self) -> float:
         return 0.5 * (self.inner_m + self.outer_m)
 
+    def reach_m(self, radius_m: float) -> float:
+        """Centre distance beyond which a disc of ``radius_m`` cannot touch an open finger at any yaw."""
+        hx, hy = self.half_extents_m
+        return math.hypot(self.centre_m + hy, hx) + radius_m
+
     @property
     def half_extents_m(self) -> tuple[float, float]:
         """Half sizes (along tool x, along tool y) of the grown footprint."""
@@ -77,7 +82,7 @@ def fingers_clear(
     rel = np.asarray(others, dtype=np.float64)[None, :, :] - points[:, None, :]  # (N, M, 2)
     hx, hy = fingers.half_extents_m
     # Only neighbours within reach of a finger at some yaw can block: test just those (point, disc) pairs.
-    reach_m = math.hypot(fingers.centre_m + hy, hx) + radius_m
+    reach_m = fingers.reach_m(radius_m)
     n_idx, m_idx = np.nonzero(np.sum(rel * rel, axis=2) < reach_m * reach_m)
     blocked = np.zeros(yaws.shape, dtype=bool)
     if len(n_idx) == 0:

@@ -19,6 +19,7 @@ from __future__ import annotations
 import logging
 import math
 import time
+from dataclasses import replace
 
 import numpy as np
 
@@ -28,7 +29,12 @@ from executive.planning.actions import Action, ActionKey, Plan, PlanningError, P
 from executive.planning.feasibility import FeasibilityCheck
 from executive.planning.grasp import FingerClearance, misplaced_without_grasp
 from executive.planning.keyframes import KeyframeBuilder
-from executive.planning.placement import PLACE_TIERS, PlaceTier, pick_place_candidate
+from executive.planning.placement import (
+    PLACE_TIERS,
+    REFERENCE_PLACE_TIERS,
+    PlaceTier,
+    pick_place_candidate,
+)
 from executive.planning.predict import PushPredictor, objects_off_table
 from executive.planning.push_lines import MAX_BACKOFF_M, PushLines
 from executive.world import WorldState
@@ -44,6 +50,10 @@ MIN_IMPROVEMENT_M = 1e-6
 # (n = 8, seed 1: predicted 1.7 cm inside the near edge, fell off it in PyBullet).
 EDGE_SAFETY_M = 0.03
 MOVED_M = 0.005  # objects the push is predicted to move less than this are left out of the edge check
+
+UNBLOCK_ATTEMPTS = 8  # place spots tried per blocking neighbour
+# Random free spots, not the snuggest: the snuggest is where the neighbour already boxes the object in.
+UNBLOCK_PLACE_TIERS = tuple(replace(t, packed=False) for t in REFERENCE_PLACE_TIERS)
 
 _KIND_RANK = {"pick": 0, "push": 1}
 
@@ -78,6 +88,10 @@ class GreedyPlanner:
     @property
     def predictor(self) -> PushPredictor:
         return self._predictor
+
+    @property
+    def feasibility(self) -> FeasibilityCheck:
+        return self._feasibility
 
     def push_for(
         self, world: WorldState, object_id: int, contact_out_m: float | None = None
@@ -167,6 +181,10 @@ class GreedyPlanner:
             # Every candidate would strand an object: a push that might still be undone beats stopping.
             ranked = rank([c for c in candidates if self._safe(world, c, allow_boxing_in=True)])
             index = self._first_feasible(ranked)
+        if index is None or ranked[index].predicted_heuristic > world.heuristic() - MIN_IMPROVEMENT_M:
+            unblocking = self._unblocking(world, rng, excluded)
+            if unblocking is not None:
+                return Plan(unblocking, (unblocking,), self.name, time.perf_counter() - t0)
         if index is None:
             note = f" (excluded after failures: {sorted(excluded)})" if excluded else ""
             raise PlanningError(f"no feasible action for misplaced objects {world.misplaced()}{note}")
@@ -178,6 +196,44 @@ class GreedyPlanner:
                 f"{chosen.predicted_heuristic:.3f} m)"
             )
         return Plan(chosen, tuple(ranked[index:]), self.name, time.perf_counter() - t0)
+
+    def _unblocking(
+        self, world: WorldState, rng: np.random.Generator, excluded: frozenset[ActionKey]
+    ) -> ScoredAction | None:
+        """When nothing improves, free a stranded object: a misplaced one whose neighbours leave the open
+        fingers no clear yaw (pick-only never meets this: it picks the neighbours away first). Move a
+        blocking neighbour (nearest first) to a free spot of its own goal, keeping the heuristic, where
+        it either frees the stranded object at once or at least no longer reaches its fingers; the next
+        decisions peel off the rest (n = 8 seed 5, n = 10 seed 2: the last object boxed in by sorted
+        ones)."""
+        reach_m = self._clearance.fingers.reach_m(self._config.object_spec.radius_m)
+        for stuck in misplaced_without_grasp(world, self._clearance):
+            p_stuck = world.object(stuck).p_table_object
+            blockers = sorted(
+                (o for o in world.objects
+                 if o.object_id != stuck and math.dist(o.p_table_object, p_stuck) < reach_m),
+                key=lambda o: math.dist(o.p_table_object, p_stuck),
+            )
+            for blocker in blockers:
+                if ("pick", blocker.object_id) in excluded:
+                    continue
+                for _ in range(UNBLOCK_ATTEMPTS):
+                    move = pick_place_candidate(
+                        world, blocker.object_id, self._config, rng, self._keyframes, self._clearance,
+                        UNBLOCK_PLACE_TIERS,
+                    )
+                    if move is None:
+                        break
+                    if move.predicted_heuristic > world.heuristic() + MIN_IMPROVEMENT_M:
+                        continue
+                    p_new = move.predicted.object(blocker.object_id).p_table_object
+                    frees = stuck not in misplaced_without_grasp(move.predicted, self._clearance)
+                    if not frees and math.dist(p_new, p_stuck) < reach_m:
+                        continue
+                    if self._feasibility.ok(move.action):
+                        log.debug("moving object %d frees stranded object %d", blocker.object_id, stuck)
+                        return move
+        return None
 
 
 def rank(candidates: list[ScoredAction]) -> list[ScoredAction]:
