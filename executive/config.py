@@ -134,8 +134,11 @@ class RobotConfig(_Strict):
     control_rate_hz: float = Field(125.0, gt=0)
     limits: MotionLimits = MotionLimits()
     gripper: GripperConfig = GripperConfig()
-    push_height_m: float = Field(0.06, description="tool0 above the table during a push")
-    push_speed_mps: float = Field(0.15, gt=0, description="see docs/pybullet.md")
+    push_height_m: float = Field(
+        0.05, description="tool0 above the table during a push: the forearm's low end then reaches 9 mm "
+        "below the objects' tops (docs/pybullet.md)",
+    )
+    push_speed_mps: float = Field(0.25, gt=0, description="UR's moveL default; see docs/benchmarks.md")
     approach_height_m: float = Field(0.20, gt=0, description="tool0 above the table before descending")
     retract_lift_m: float = Field(0.10, gt=0)
     grasp_height_m: float = Field(0.08, gt=0, description="finger pads above the table when grasping")

@@ -140,13 +140,27 @@ def test_a_link_wholly_inside_the_band_cuts_to_its_mesh_outline(
     assert cut[:, 0].max() == pytest.approx(0.44, abs=1e-3)  # ends at the flange, tool0
 
 
-def test_links_high_above_the_band_are_not_in_the_footprint(
+def test_at_the_push_height_the_forearm_low_end_sweeps_too(
     geometry: ArmGeometry, kinematics: UR5Kinematics
 ) -> None:
+    """The forearm's lowest point sits 0.056 m above tool0 in the push posture, whatever the mounting:
+    at the default 0.05 m push height it dips 9 mm into the band, here from 0.10 m to 0.20 m inward of
+    tool0 (the forearm push); at 0.06 m it stays above the objects' tops. Home is clear of the band."""
     q, _ = _push_start_joints(kinematics)
-    links = {f.link for f in ArmFootprint(geometry, T_TB, H).at(q)}
-    assert {"gripper_palm", "gripper_finger_left", "wrist_3_link", "wrist_2_link"} <= links
-    assert "forearm_link" not in links  # the elbow-up push posture keeps the forearm over the objects
+    cuts = {f.link: f.polygon_table for f in ArmFootprint(geometry, T_TB, H).at(q)}
+    assert {"gripper_palm", "gripper_finger_left", "wrist_3_link", "wrist_2_link"} <= set(cuts)
+    forearm = cuts["forearm_link"]
+    assert forearm[:, 0].max() == pytest.approx(0.44 - 0.099, abs=0.003)
+    assert forearm[:, 0].min() == pytest.approx(0.44 - 0.197, abs=0.005)
+    points = geometry.points_base(q)["forearm_link"] @ T_TB[:3, :3].T + T_TB[:3, 3]
+    assert points[:, 2].min() == pytest.approx(CONFIG.robot.push_height_m + 0.056, abs=0.002)
+
+    higher = RunConfig(robot={"push_height_m": 0.06})
+    push = KeyframeBuilder(higher, T_TB).push(0, (0.44, -0.20), (0.44, 0.20))
+    seed = np.asarray(higher.robot.push_posture_joints_rad)
+    q_approach = kinematics.ik(push.keyframes.approach.matrix(), seed)
+    q_high = kinematics.ik(push.keyframes.push_start.matrix(), q_approach)
+    assert "forearm_link" not in {f.link for f in ArmFootprint(geometry, T_TB, H).at(q_high)}
     home = np.asarray(CONFIG.robot.home_joints_rad)
     assert ArmFootprint(geometry, T_TB, H).at(home) == ()  # home is 0.4 m up
 

@@ -54,7 +54,7 @@ PAD_SPINNING_FRICTION = 0.02
 GRIPPER_MOUNT_MAX_FORCE_N = 5000.0
 FINGER_COUPLING_MAX_FORCE_N = 500.0
 # Arm links and gripper palm against the objects (product 0.4 with friction 0.8). PyBullet's default,
-# set explicitly because the push predictor (planning/predict.py PUSHER_FRICTION) must use the same.
+# set explicitly because the push model's physics-implied default (planning/push_model.py) assumes it.
 # Measured: 0.3 let swept objects slide along the arm and doubled the push prediction error.
 LINK_LATERAL_FRICTION = 0.5
 STAND_COLOUR = (0.35, 0.35, 0.35, 1.0)
