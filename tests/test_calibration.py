@@ -37,7 +37,9 @@ from executive.world import ObjectState
 BASE = config_from_dict({})
 # Physics-implied parameters, not the packaged fit: the test must not depend on the shipped model.
 PHYSICS = PushModelParams.from_config(BASE)
-TRUTH = replace(PHYSICS, table_object_mu=0.35, pusher_object_mu=0.3)
+# Table friction shows in an outcome only where objects slide on their own: with mu g below the arm's
+# 1.2 m/s^2 deceleration (mu < 0.12) pushed objects coast on past the pusher's stop.
+TRUTH = replace(PHYSICS, table_object_mu=0.08, pusher_object_mu=0.3)
 
 
 def _logged(objects: tuple[ObjectState, ...]) -> tuple[LoggedObject, ...]:
@@ -120,9 +122,9 @@ def test_a_broken_json_line_is_named(tmp_path: Path, synthetic_log: list[PushRec
 
 def test_the_fit_recovers_known_parameters_and_reduces_the_error(synthetic_log: list[PushRecord]) -> None:
     start = PHYSICS
-    assert (start.table_object_mu, start.pusher_object_mu) != (0.35, 0.3)
+    assert (start.table_object_mu, start.pusher_object_mu) != (0.08, 0.3)
     result = fit_params(synthetic_log, start, names=("table_object_mu", "pusher_object_mu"), max_evals=40)
-    assert result.params.table_object_mu == pytest.approx(0.35, abs=0.04)
+    assert result.params.table_object_mu == pytest.approx(0.08, abs=0.02)
     assert result.params.pusher_object_mu == pytest.approx(0.3, abs=0.04)
     assert result.params.object_object_mu == start.object_object_mu  # not fitted, left alone
     assert result.evaluations <= 40

@@ -47,7 +47,7 @@ def _hull(points: NDArray[np.float64]) -> NDArray[np.float64] | None:
     if len(hull) < 3:
         return None
     x, y = hull[:, 0], hull[:, 1]
-    area = 0.5 * float(np.dot(x, np.roll(y, -1)) - np.dot(y, np.roll(x, -1)))
+    area = 0.5 * float(np.dot(x[:-1], y[1:]) - np.dot(y[:-1], x[1:]) + x[-1] * y[0] - y[-1] * x[0])
     if abs(area) < MIN_POLYGON_AREA_M2:
         return None
     return hull if area > 0 else hull[::-1].copy()
@@ -135,7 +135,7 @@ class ArmFootprint:
 def points_polygon_distance(polygon: NDArray[np.float64], points: NDArray[np.float64]) -> NDArray[np.float64]:
     """Distance from each of ``points`` (P, 2) to a convex CCW polygon; 0 inside."""
     a = polygon[None, :, :]
-    ab = np.roll(polygon, -1, axis=0)[None, :, :] - a
+    ab = np.concatenate([polygon[1:], polygon[:1]])[None, :, :] - a
     ap = points[:, None, :] - a
     cross = ab[..., 0] * ap[..., 1] - ab[..., 1] * ap[..., 0]
     inside = np.all(cross >= 0.0, axis=1)
@@ -152,10 +152,20 @@ def footprints_hit_discs(
     """Indices of the discs that overlap any footprint (shifted by ``offset_xy``)."""
     shift = np.zeros(2) if offset_xy is None else np.asarray(offset_xy, dtype=np.float64)
     points = np.asarray(centres, dtype=np.float64).reshape(-1, 2) - shift
+    return [int(i) for i in np.flatnonzero(_hits(footprints, points, radius_m))]
+
+
+def _hits(
+    footprints: Sequence[LinkFootprint], points: NDArray[np.float64], radius_m: float
+) -> NDArray[np.bool_]:
+    """Which points lie within ``radius_m`` of any footprint; exact distances only near a polygon's box."""
     hit = np.zeros(len(points), dtype=bool)
     for f in footprints:
-        hit |= points_polygon_distance(f.polygon_table, points) < radius_m
-    return [int(i) for i in np.flatnonzero(hit)]
+        lo, hi = f.polygon_table.min(axis=0) - radius_m, f.polygon_table.max(axis=0) + radius_m
+        near = np.flatnonzero(~hit & np.all((points >= lo) & (points <= hi), axis=1))
+        if len(near):
+            hit[near] |= points_polygon_distance(f.polygon_table, points[near]) < radius_m
+    return hit
 
 
 def first_clear_shift(
@@ -166,10 +176,7 @@ def first_clear_shift(
     every disc; None when none does."""
     c = np.asarray(centres, dtype=np.float64).reshape(-1, 2)
     moved = (c[None, :, :] - shifts_m[:, None, None] * np.asarray(direction)[None, None, :]).reshape(-1, 2)
-    hit = np.zeros(len(moved), dtype=bool)
-    for f in footprints:
-        hit |= points_polygon_distance(f.polygon_table, moved) < radius_m
-    blocked = hit.reshape(len(shifts_m), len(c)).any(axis=1)
+    blocked = _hits(footprints, moved, radius_m).reshape(len(shifts_m), len(c)).any(axis=1)
     free = np.flatnonzero(~blocked)
     return float(shifts_m[free[0]]) if len(free) else None
 
@@ -202,7 +209,8 @@ def _max_along_at(
     along: NDArray[np.float64], across: NDArray[np.float64], lateral_m: NDArray[np.float64]
 ) -> NDArray[np.float64]:
     """Per lateral position, the largest ``along`` where the polygon boundary crosses it (NaN if none)."""
-    a_next, c_next = np.roll(along, -1), np.roll(across, -1)
+    a_next = np.concatenate([along[1:], along[:1]])
+    c_next = np.concatenate([across[1:], across[:1]])
     c0, c1, a0, a1 = across[None, :], c_next[None, :], along[None, :], a_next[None, :]
     u = lateral_m[:, None]
     spans = (c0 - u) * (c1 - u) <= 0.0  # (L, edges)

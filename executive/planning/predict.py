@@ -16,6 +16,7 @@ object-object pair's and the pusher's is chosen to give the pusher-object pair.
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass
 
@@ -62,15 +63,15 @@ class _Trapezoid:
     speed_mps: float
     acceleration_mps2: float
 
-    @property
+    @functools.cached_property
     def ramp_s(self) -> float:
         return min(self.speed_mps / self.acceleration_mps2, math.sqrt(self.length_m / self.acceleration_mps2))
 
-    @property
+    @functools.cached_property
     def peak_mps(self) -> float:
         return self.acceleration_mps2 * self.ramp_s
 
-    @property
+    @functools.cached_property
     def duration_s(self) -> float:
         ramp_m = self.peak_mps * self.ramp_s  # both ramps together
         return 2.0 * self.ramp_s + max(self.length_m - ramp_m, 0.0) / self.peak_mps
@@ -169,7 +170,7 @@ class PushPredictor:
         ox, oy = sample.p_table_tool
         present = set()
         for footprint in sample.footprints:
-            vertices = [(float(x) - ox, float(y) - oy) for x, y in footprint.polygon_table]
+            vertices = [tuple(v) for v in (footprint.polygon_table - (ox, oy)).tolist()]
             present.add(footprint.link)
             shape = shapes.get(footprint.link)
             if shape is None:

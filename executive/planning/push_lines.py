@@ -40,8 +40,10 @@ BACKOFF_STEP_M = 0.01
 MAX_BACKOFF_M = 0.40  # 0.25 m left a quarter of pushes in 10-object scenes without a start
 GUESS_LEAD_M = 0.10  # first guess of the footprint's front ahead of tool0, refined from the real one
 MAX_VERIFY_ROUNDS = 4
-LEAD_ROUNDS = 3
-LEAD_TOLERANCE_M = 0.002
+# A cut taken at one start serves for another this close along the line if it clears every object by
+# REUSE_SPARE_M more than needed (only wrist_1 and the forearm change shape, by millimetres).
+REUSE_SHIFT_M = 0.06
+REUSE_SPARE_M = 0.01
 
 
 def _unit(v: NDArray[np.float64]) -> NDArray[np.float64]:
@@ -104,38 +106,40 @@ class PushLines:
         centres = np.array([o.p_table_object for o in world.objects], dtype=np.float64)
         clear_r = r + LANDING_MARGIN_M
 
-        # Place the footprint's front just behind the object, from the joints the robot reaches there
-        # (the shape differs a little from start to start, so refine until it settles).
-        back_m = GUESS_LEAD_M + r + START_CLEARANCE_M
-        lead: float | None = None
+        # Place the footprint's front just behind the object, from the joints the robot reaches at a
+        # first guess of the start (the shape changes little over a few cm: see REUSE_SHIFT_M).
         warm: list[JointVector] = []
-        for _ in range(LEAD_ROUNDS):
-            start = on_line - d * back_m
-            footprint = self._start_footprint(object_id, start, d, z, warm)
-            if footprint is None:
-                return None
-            lead = leading_extent_m(footprint, start, d, lateral_m, r)
-            if lead is None:
-                log.debug("push of object %d: nothing of the arm at %.3f m out", object_id, contact_out_m)
-                return None
-            settled = abs(lead + START_CLEARANCE_M - back_m) < LEAD_TOLERANCE_M
-            back_m = lead + START_CLEARANCE_M
-            if settled:
-                break
-        assert lead is not None and footprint is not None
+        start = on_line - d * (GUESS_LEAD_M + r + START_CLEARANCE_M)
+        footprint = self._start_footprint(object_id, start, d, z, warm)
+        if footprint is None:
+            return None
+        lead = leading_extent_m(footprint, start, d, lateral_m, r)
+        if lead is None:
+            log.debug("push of object %d: nothing of the arm at %.3f m out", object_id, contact_out_m)
+            return None
+        computed_at = start
         first_back_m = lead + START_CLEARANCE_M
         back_m = first_back_m
         for _ in range(MAX_VERIFY_ROUNDS):
-            shift_m = self._clear_shift(footprint, start, on_line - d * back_m, d, centres, clear_r, back_m,
-                                        first_back_m)
+            shift_m = self._clear_shift(footprint, computed_at, on_line - d * back_m, d, centres, clear_r,
+                                        back_m, first_back_m)
             if shift_m is None:
                 return None
             back_m = shift_m
             start = on_line - d * back_m
-            verified = self._start_footprint(object_id, start, d, z, warm)
-            if verified is None:
-                return None
-            footprint = verified
+            moved = start - computed_at
+            translated = tuple(LinkFootprint(f.link, f.polygon_table + moved) for f in footprint)
+            # Near where it was cut and clear with room to spare, the translated cut is good enough;
+            # otherwise cut it again from the joints the robot reaches at this start.
+            if float(np.linalg.norm(moved)) > REUSE_SHIFT_M or footprints_hit_discs(
+                translated, centres, clear_r + REUSE_SPARE_M
+            ):
+                verified = self._start_footprint(object_id, start, d, z, warm)
+                if verified is None:
+                    return None
+                footprint, computed_at = verified, start
+            else:
+                footprint, computed_at = translated, start
             if not footprints_hit_discs(footprint, centres, clear_r):
                 lead_here = leading_extent_m(footprint, start, d, lateral_m, r) or lead
                 along_goal = float((p_goal - start) @ d)

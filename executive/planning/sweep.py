@@ -26,10 +26,13 @@ from executive.motion.trajectory import JointVector, TrajectoryError
 from executive.planning.actions import PushAction
 from executive.planning.footprint import ArmFootprint, LinkFootprint
 
-SWEEP_SAMPLE_SPACING_M = 0.04
+# Only wrist_1 and the forearm change shape along a line, slowly: 8 cm samples predicted 120 logged
+# pushes with the same errors as 4 cm (p90 3.20 vs 3.29 cm) in 0.7 of the time.
+SWEEP_SAMPLE_SPACING_M = 0.08
 # Between samples of a straight line the joints move smoothly; more than this per metre of line means
 # the IK switched solutions (0.5 rad between 2 cm samples), which the 125 Hz line would refuse too.
 MAX_JOINT_RATE_RAD_PER_M = 25.0
+MAX_SAMPLE_JUMP_RAD = 1.0  # and never more than this between samples (the feasibility check's limit)
 CACHE_SIZE = 512
 SEED_CELL_M = 0.10
 SEED_CELL_RAD = math.radians(30.0)
@@ -157,7 +160,7 @@ class ArmSweeps:
             T[:3, 3] = p_start + fraction * (p_end - p_start)
             q_next = self._kinematics.ik(T, q, restarts=False)
             jump = float(np.max(np.abs(q_next - q)))
-            if jump > MAX_JOINT_RATE_RAD_PER_M * self._spacing_m:
+            if jump > min(MAX_JOINT_RATE_RAD_PER_M * self._spacing_m, MAX_SAMPLE_JUMP_RAD):
                 raise TrajectoryError(f"push line: joint jump of {jump:.2f} rad at {s_m:.3f} m along")
             q = q_next
             qs.append(q.copy())
