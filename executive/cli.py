@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import sys
 from pathlib import Path
 from typing import Any, NoReturn
@@ -53,7 +54,48 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument("--json", type=Path, dest="json_path", help="write the run summary as JSON here")
     run.add_argument("--quiet", action="store_true", help="print only the summary")
     _add_calibrate_push(commands)
+    _add_bench(commands)
     return parser
+
+
+def _counts(text: str) -> list[int]:
+    from executive.bench import parse_counts
+
+    try:
+        return parse_counts(text)
+    except ValueError as err:
+        raise argparse.ArgumentTypeError(str(err)) from None
+
+
+def _add_bench(commands: Any) -> None:
+    bench = commands.add_parser(
+        "bench",
+        help="sweep object counts and seeds with every method on the same scenes (resumable)",
+        description="Runs Push+Pick&Place and Pick&Place on the same seeded scenes, appends each episode "
+        "to DIR/episodes.jsonl (a rerun skips finished ones) and writes summary.md, summary.json and "
+        "figure.png/svg; see docs/benchmarks.md.",
+    )
+    bench.add_argument("--objects", type=_counts, default=_counts("3-10"), help="counts, e.g. 3-10 or 4,6,8")
+    bench.add_argument("--seeds", type=_positive_int, default=10, help="seeds 1..N per count (default 10)")
+    bench.add_argument("--out", type=Path, required=True, help="output directory")
+    bench.add_argument("--jobs", type=_positive_int, default=os.cpu_count() or 1,
+                       help="worker processes (default: the number of cores)")
+    bench.add_argument("--config", type=Path, help="base config (YAML) for every episode")
+
+
+def cmd_bench(args: argparse.Namespace) -> int:
+    from executive.bench import sweep, write_outputs
+
+    try:
+        records = sweep(args.out, args.objects, range(1, args.seeds + 1), args.jobs, args.config)
+    except ConfigError as err:
+        print(f"executive: bench: invalid config: {err}", file=sys.stderr)
+        return EXIT_INVALID_INPUT
+    summary = write_outputs(records, args.out)
+    print((args.out / "summary.md").read_text(), end="")
+    if summary["ratio"] is not None:
+        print(f"ratio {summary['ratio']:.3f}; files in {args.out}")
+    return 0
 
 
 def _add_calibrate_push(commands: Any) -> None:
@@ -192,6 +234,8 @@ def main(argv: list[str] | None = None) -> int:
         return cmd_run(args)
     if args.command == "calibrate-push":
         return cmd_calibrate_push(args)
+    if args.command == "bench":
+        return cmd_bench(args)
     return EXIT_INVALID_INPUT
 
 
