@@ -17,16 +17,7 @@ from typing import Any
 
 import yaml
 
-
-def _range(text: str) -> list[int]:
-    values: list[int] = []
-    for part in text.split(","):
-        if "-" in part:
-            lo, hi = part.split("-")
-            values.extend(range(int(lo), int(hi) + 1))
-        else:
-            values.append(int(part))
-    return values
+from executive.bench import parse_counts
 
 
 def _override(text: str) -> tuple[str, Any]:
@@ -47,8 +38,8 @@ def _episode(job: tuple[int, int, str, dict[str, Any]]) -> dict[str, Any]:
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0] if __doc__ else None)
-    parser.add_argument("--objects", type=_range, default=_range("4,6,8"))
-    parser.add_argument("--seeds", type=_range, default=_range("1-5"))
+    parser.add_argument("--objects", type=parse_counts, default=parse_counts("4,6,8"))
+    parser.add_argument("--seeds", type=parse_counts, default=parse_counts("1-5"))
     parser.add_argument("--jobs", type=int, default=2)
     parser.add_argument("--json", type=Path, dest="json_path", help="save every episode's summary here")
     parser.add_argument("--from-json", type=Path, help="report the episodes saved by an earlier --json")

@@ -20,6 +20,7 @@ from typing import Any
 
 import numpy as np
 
+from executive.bench import parse_counts
 from executive.config import load_config
 from executive.motion.generator import MotionGenerator
 from executive.motion.kinematics import UR5Kinematics
@@ -28,18 +29,10 @@ from executive.planning.factory import make_planners
 from executive.scenario import T_table_base, episode_rngs, generate_scene
 
 
-def _range(text: str) -> list[int]:
-    values: list[int] = []
-    for part in text.split(","):
-        lo, _, hi = part.partition("-")
-        values.extend(range(int(lo), int(hi or lo) + 1))
-    return values
-
-
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0] if __doc__ else None)
-    parser.add_argument("--objects", type=_range, default=_range("3-10"))
-    parser.add_argument("--seeds", type=_range, default=_range("1-10"))
+    parser.add_argument("--objects", type=parse_counts, default=parse_counts("3-10"))
+    parser.add_argument("--seeds", type=parse_counts, default=parse_counts("1-10"))
     parser.add_argument("--json", type=Path, dest="json_path")
     args = parser.parse_args()
     base = load_config(None)

@@ -98,8 +98,7 @@ class GreedyPlanner:
     ) -> PushAction | None:
         """The planner's push of one object toward its goal, the object met ``contact_out_m`` out from
         tool0 (default: the first of ``planner.push_contact_offsets_m``); None without a clear start."""
-        offset_m = self._config.planner.push_contact_offsets_m[0] if contact_out_m is None else contact_out_m
-        line = self._push_lines.line(world, object_id, offset_m)
+        line = self._push_lines.line(world, object_id, contact_out_m)
         if line is None:
             log.debug("push of object %d: no clear, reachable start within %.2f m", object_id, MAX_BACKOFF_M)
             return None

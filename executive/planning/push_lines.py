@@ -33,7 +33,6 @@ from executive.world import WorldState
 
 log = logging.getLogger(__name__)
 
-CONTACT_OUT_M = 0.05  # the middle of the gripper palm's 0.10 m face, out from tool0 along tool z
 START_CLEARANCE_M = 0.01  # the footprint's front comes down this far behind the pushed object
 LANDING_MARGIN_M = 0.005  # and nothing of the arm at the start comes closer than this to any object
 BACKOFF_STEP_M = 0.01
@@ -65,6 +64,7 @@ class PushLines:
 
     def __init__(self, config: RunConfig, keyframes: KeyframeBuilder, sweeps: ArmSweeps) -> None:
         self._radius_m = config.object_spec.radius_m
+        self._default_contact_out_m = config.planner.push_contact_offsets_m[0]
         self._keyframes = keyframes
         self._sweeps = sweeps
 
@@ -89,9 +89,14 @@ class PushLines:
         return self._sweeps.footprint.at(q)
 
     def line(
-        self, world: WorldState, object_id: int, contact_out_m: float = CONTACT_OUT_M
+        self, world: WorldState, object_id: int, contact_out_m: float | None = None
     ) -> PushLine | None:
-        """The push driving the object's centre to its goal centre; None without a clear, reachable start."""
+        """The push driving the object's centre to its goal centre; None without a clear, reachable start.
+
+        ``contact_out_m`` defaults to the first of ``planner.push_contact_offsets_m``.
+        """
+        if contact_out_m is None:
+            contact_out_m = self._default_contact_out_m
         obj = world.object(object_id)
         p_obj = np.asarray(obj.p_table_object, dtype=np.float64)
         p_goal = np.asarray(world.goal_for(obj.colour).p_table_centre, dtype=np.float64)
