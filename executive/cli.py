@@ -7,21 +7,40 @@ no traceback), 1 on an internal error.
 from __future__ import annotations
 
 import argparse
+import contextlib
+import dataclasses
 import json
 import os
+import signal
 import sys
+import threading
+from collections.abc import Iterator
 from pathlib import Path
 from typing import Any, NoReturn
 
-from executive.config import ConfigError, load_config
+from executive.config import ConfigError, RunConfig, load_config
+from executive.faults import FAULT_KINDS, FaultSpec, FaultSpecError, parse_fault
 from executive.report import ActionRecord
 
 EXIT_INVALID_INPUT = 2
+MAX_LISTED_EVENTS = 20  # recoveries / injected faults printed one per line; the rest are in --json
+
+
+def _one_line(text: str) -> str:
+    return " ".join(str(text).split())
+
+
+def _invalid(message: str) -> int:
+    """Report invalid input: one line on stderr, exit code 2."""
+    print(_one_line(message), file=sys.stderr)
+    return EXIT_INVALID_INPUT
 
 
 class _Parser(argparse.ArgumentParser):
+    """Argument errors: one line (no usage dump), exit 2."""
+
     def error(self, message: str) -> NoReturn:
-        self.exit(EXIT_INVALID_INPUT, f"{self.prog}: error: {message}\n")
+        self.exit(EXIT_INVALID_INPUT, f"{self.prog}: error: {_one_line(message)}\n")
 
 
 def _positive_int(text: str) -> int:
@@ -41,6 +60,13 @@ def _int(text: str) -> int:
         raise argparse.ArgumentTypeError(f"not an integer: {text!r}") from None
 
 
+def _fault(text: str) -> FaultSpec:
+    try:
+        return parse_fault(text)
+    except FaultSpecError as err:
+        raise argparse.ArgumentTypeError(str(err)) from None
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = _Parser(prog="executive", description=__doc__.splitlines()[0] if __doc__ else None)
     commands = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
@@ -56,7 +82,8 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument("--objects", type=_positive_int, help="number of objects (3-10 in the paper)")
     run.add_argument("--seed", type=_int, help="episode seed: same seed, same scene and run")
     run.add_argument("--method", choices=["push-pick", "pick"], help="Push+Pick&Place or Pick&Place only")
-    run.add_argument("--config", type=Path, help="scenario/robot config file (YAML); flags override it")
+    run.add_argument("--config", type=Path,
+                     help="scenario/robot config file (YAML, or JSON if .json); flags override it")
     run.add_argument("--tree", type=Path, help="tree file (default: trees/<method>.yaml)")
     run.add_argument("--json", type=Path, dest="json_path", help="write the run summary as JSON here")
     run.add_argument("--quiet", action="store_true", help="print only the summary")
@@ -64,6 +91,9 @@ def build_parser() -> argparse.ArgumentParser:
                      help="camera: RGB-D segmentation; truth: the simulator's poses (default: from config)")
     run.add_argument("--perception-debug", type=Path, dest="perception_debug", metavar="DIR",
                      help="write each camera perception's debug pictures (image and top view) here")
+    run.add_argument("--fault", type=_fault, action="append", metavar="KIND:PROBABILITY",
+                     help="inject a fault, seeded by the run (repeatable; replaces the config's entry "
+                     f"of that kind): {', '.join(FAULT_KINDS)}")
     _add_calibrate_push(commands)
     _add_bench(commands)
     _add_calibrate(commands)
@@ -103,9 +133,15 @@ def cmd_bench(args: argparse.Namespace) -> int:
     from executive.bench import Backend, BackendError, sweep, write_outputs
 
     def invalid(message: str) -> int:
-        print(f"executive: bench: {message}", file=sys.stderr)
-        return EXIT_INVALID_INPUT
+        return _invalid(f"executive: bench: {message}")
 
+    if args.out.exists() and not args.out.is_dir():
+        return invalid(f"--out: {args.out} exists and is not a directory")
+    try:  # every count's scene must fit before the first episode runs
+        for n in args.objects:
+            load_config(args.config, {"scenario.n_objects": n})
+    except ConfigError as err:
+        return invalid(f"invalid config: {err}")
     backend: Backend | None = None
     if args.ray is not None:  # checked before any episode runs
         try:
@@ -189,32 +225,130 @@ def _print_summary(summary: dict[str, Any]) -> None:
     if summary["unmatched_clusters"]:
         print(f"  {len(summary['unmatched_clusters'])} clusters perception could not explain; first: "
               f"{summary['unmatched_clusters'][0]['cluster']}")
+    if summary.get("abort_reason"):
+        print(f"  aborted: {_one_line(summary['abort_reason'])}")
+    _print_events(summary, "recoveries", "recoveries", "branch", ("node", "detail"))
+    _print_events(summary, "faults_injected", "faults injected", "kind", ("detail",))
+
+
+def _print_events(
+    summary: dict[str, Any], key: str, title: str, group: str, rest: tuple[str, ...]
+) -> None:
+    """``recoveries`` / ``faults_injected``: a count per branch or kind, then one line per event."""
+    if key not in summary:
+        return
+    events = [e for e in summary[key] or [] if isinstance(e, dict)]
+    if not events:
+        print(f"  {title}: none")
+        return
+    counts: dict[str, int] = {}
+    for event in events:
+        name = str(event.get(group, "?"))
+        counts[name] = counts.get(name, 0) + 1
+    print(f"  {title} {len(events)}: " + ", ".join(f"{k} {v}" for k, v in counts.items()))
+    for event in events[:MAX_LISTED_EVENTS]:
+        t_s = event.get("t_s")
+        when = f"{t_s:8.2f} s" if isinstance(t_s, int | float) else f"{'?':>8} s"
+        fields = [str(event.get(group, "?"))] + [str(event[k]) for k in rest if event.get(k)]
+        print(f"    {when}  {_one_line(': '.join(fields))}")
+    if len(events) > MAX_LISTED_EVENTS:
+        print(f"    ... and {len(events) - MAX_LISTED_EVENTS} more (all in the --json summary)")
+
+
+def _with_cli_faults(args: argparse.Namespace, overrides: dict[str, Any]) -> dict[str, Any]:
+    """``--fault`` entries appended to the config's ``faults``; one of a kind the file lists replaces it,
+    and of a kind given twice on the command line the last wins."""
+    cli: dict[str, dict[str, Any]] = {}
+    for spec in getattr(args, "fault", None) or []:
+        cli.pop(spec.kind, None)
+        cli[spec.kind] = dataclasses.asdict(spec)  # {"kind": ..., "probability": ...}
+    if not cli:
+        return overrides
+    base = load_config(args.config, overrides)  # the file's own faults, validated
+    merged = [f.model_dump(mode="json") for f in base.faults if f.kind not in cli]
+    return {**overrides, "faults": [*merged, *cli.values()]}
+
+
+def _check_run_paths(args: argparse.Namespace, config: RunConfig) -> str | None:
+    """What is wrong with the files and directories a run reads or writes, found before anything starts."""
+    if args.tree is not None:
+        if args.tree.is_dir():
+            return f"--tree: {args.tree} is a directory, not a tree file"
+        if not args.tree.is_file():
+            return f"--tree: no such file: {args.tree}"
+    if args.json_path is not None and args.json_path.is_dir():
+        return f"--json: {args.json_path} is a directory; give a file name"
+    debug = args.perception_debug
+    if debug is not None and debug.exists() and not debug.is_dir():
+        return f"--perception-debug: {debug} exists and is not a directory"
+    model_path = config.prediction.model_path
+    if model_path is not None and not model_path.is_file():
+        return f"invalid config: prediction.model_path: no such file: {model_path}"
+    if config.perception == "camera":
+        camera = config.camera
+        recorded = camera.recorded_dir
+        if camera.source == "recorded" and recorded is not None and not recorded.is_dir():
+            return f"invalid config: camera.recorded_dir: no such directory: {recorded}"
+        if camera.extrinsics_path is not None and not camera.extrinsics_path.is_file():
+            return f"invalid config: camera.extrinsics_path: no such file: {camera.extrinsics_path}"
+        if camera.record_dir is not None and camera.record_dir.exists() and not camera.record_dir.is_dir():
+            return f"invalid config: camera.record_dir: {camera.record_dir} exists and is not a directory"
+    return None
+
+
+def run_config(args: argparse.Namespace) -> RunConfig:
+    """The config of ``executive run``: the file (or defaults), the flags, and the ``--fault`` entries."""
+    return load_config(args.config, _with_cli_faults(args, _overrides(args)))
+
+
+@contextlib.contextmanager
+def _stop_on_first_interrupt(stop: threading.Event) -> Iterator[None]:
+    """The first Ctrl-C asks the tree to stop (cancel the motion, hold, report: abort_reason
+    stop-requested); a second one interrupts at once (the driver's close() still stops the robot)."""
+    if threading.current_thread() is not threading.main_thread():
+        yield  # signal handlers live in the main thread only (tests may run the CLI elsewhere)
+        return
+
+    def handler(signum: int, frame: object) -> None:
+        if stop.is_set():
+            raise KeyboardInterrupt
+        stop.set()
+        print("executive: stop requested: cancelling the motion (Ctrl-C again to interrupt)", file=sys.stderr)
+
+    previous = signal.signal(signal.SIGINT, handler)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGINT, previous)
 
 
 def cmd_run(args: argparse.Namespace) -> int:
+    # Everything the run reads is checked here, and the tree file first thing in run_episode: all of it
+    # before a driver is built or connected, so invalid input never moves the robot.
+    try:
+        config = run_config(args)
+    except ConfigError as err:
+        return _invalid(f"executive: invalid config: {err}")
+    problem = _check_run_paths(args, config)
+    if problem is not None:
+        return _invalid(f"executive: {problem}")
+
     from executive.episode import run_episode
     from executive.trees import TreeFileError
-
-    try:
-        config = load_config(args.config, _overrides(args))
-    except ConfigError as err:
-        print(f"executive: invalid config: {err}", file=sys.stderr)
-        return EXIT_INVALID_INPUT
-    if args.tree is not None and not args.tree.is_file():
-        print(f"executive: --tree: no such file: {args.tree}", file=sys.stderr)
-        return EXIT_INVALID_INPUT
 
     def on_action(record: ActionRecord) -> None:
         if not args.quiet:
             print(record.line(), flush=True)
 
+    stop = threading.Event()
     try:
-        result = run_episode(
-            config, tree_path=args.tree, on_action=on_action, perception_debug_dir=args.perception_debug
-        )
-    except (ConfigError, TreeFileError) as err:
-        print(f"executive: invalid input: {err}", file=sys.stderr)
-        return EXIT_INVALID_INPUT
+        with _stop_on_first_interrupt(stop):
+            result = run_episode(
+                config, tree_path=args.tree, on_action=on_action, perception_debug_dir=args.perception_debug,
+                stop=stop,
+            )
+    except (ConfigError, TreeFileError, FaultSpecError) as err:
+        return _invalid(f"executive: invalid input: {err}")
     _print_summary(result.summary)
     if args.json_path is not None:
         args.json_path.parent.mkdir(parents=True, exist_ok=True)
@@ -230,8 +364,7 @@ def cmd_calibrate_push(args: argparse.Namespace) -> int:
     from executive.planning.push_model import save_params
 
     def invalid(message: str) -> int:
-        print(f"executive: calibrate-push: {message}", file=sys.stderr)
-        return EXIT_INVALID_INPUT
+        return _invalid(f"executive: calibrate-push: {message}")
 
     recording = args.pushes is not None or args.record_to is not None
     if args.log is not None and recording:
@@ -304,8 +437,7 @@ def cmd_calibrate(args: argparse.Namespace) -> int:
     try:
         config = load_config(args.config, {})
     except ConfigError as err:
-        print(f"executive: calibrate: invalid config: {err}", file=sys.stderr)
-        return EXIT_INVALID_INPUT
+        return _invalid(f"executive: calibrate: invalid config: {err}")
     # PyBullet and OpenCV load only now, so --help and config errors stay quick and quiet.
     from executive.perception.calibrate_command import calibrate_camera
     from executive.perception.calibration import detect_board, draw_detection
@@ -313,8 +445,7 @@ def cmd_calibrate(args: argparse.Namespace) -> int:
     try:
         run = calibrate_camera(config, args.frames, use_depth=not args.colour_only)
     except (PerceptionError, ConfigError) as err:
-        print(f"executive: calibrate: failed: {err}", file=sys.stderr)
-        return EXIT_INVALID_INPUT
+        return _invalid(f"executive: calibrate: failed: {err}")
     for line in run.lines():
         print(line)
     result = run.result
@@ -356,8 +487,7 @@ def cmd_recover(args: argparse.Namespace) -> int:
     try:
         config = load_config(args.config, {"driver": "ur5", "ur5.host": args.host})
     except ConfigError as err:
-        print(f"executive: recover: invalid config: {err}", file=sys.stderr)
-        return EXIT_INVALID_INPUT
+        return _invalid(f"executive: recover: invalid config: {err}")
 
     def confirm(question: str) -> bool:
         print(question)
@@ -371,8 +501,7 @@ def cmd_recover(args: argparse.Namespace) -> int:
             receive.disconnect()
             dashboard.disconnect()
     except DriverError as err:
-        print(f"executive: recover: {err}", file=sys.stderr)
-        return EXIT_INVALID_INPUT
+        return _invalid(f"executive: recover: {err}")
     print("recover: unlocked; the next run uploads the control script" if unlocked
           else "recover: no protective stop")
     return 0

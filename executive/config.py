@@ -3,435 +3,320 @@
 Loaded from YAML, validated before anything moves. Unknown keys are errors, and every error names
 the offending field (``robot.push_speed_mps: must be > 0``) so a user can fix a file without reading
 code.
+
+The schema is in :mod:`executive.config_models`, the cross-section scene checks in
+:mod:`executive.config_checks`; this module turns files, mappings and flags into a RunConfig (or a
+ConfigError in the user's words) and re-exports every name of the other two, so ``from executive.config
+import X`` stays the one import for callers.
 """
 
 from __future__ import annotations
 
-import math
+import difflib
+import json
+import re
+import reprlib
+from collections.abc import Mapping, Sequence
 from pathlib import Path
-from typing import Any, Literal
+from typing import Any, get_args
 
+import annotated_types
 import yaml
-from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
+from pydantic import BaseModel, ValidationError
+from pydantic.fields import FieldInfo
 
+from executive.config_checks import ARM_REACH_M, check_scene_fits
+from executive.config_checks import _check_scene as _check_scene
+from executive.config_checks import _TableCheck as _TableCheck
+from executive.config_models import (
+    CARRY_CLEARANCE_M,
+    MAX_OBJECTS,
+    MIN_OBJECTS,
+    Area,
+    CalibrationBoardConfig,
+    CameraConfig,
+    ConfigError,
+    FaultConfig,
+    GoalPlacement,
+    GripperConfig,
+    MotionLimits,
+    MountingConfig,
+    ObjectPlacement,
+    ObjectSpec,
+    PlannerConfig,
+    PredictionConfig,
+    RecoveryConfig,
+    RobotConfig,
+    RunConfig,
+    SafetyConfig,
+    ScenarioConfig,
+    SegmentationConfig,
+    TableConfig,
+    TimingConfig,
+    UR5Config,
+)
+from executive.config_models import _m as _m
+from executive.config_models import _Strict as _Strict
+from executive.config_models import _xy as _xy
+from executive.faults import FAULT_KINDS
 from executive.world import Colour
 
-
-class ConfigError(ValueError):
-    """Invalid configuration; the message names the field and the reason."""
-
-
-class _Strict(BaseModel):
-    model_config = ConfigDict(extra="forbid", frozen=True)
-
-
-class Area(_Strict):
-    """An axis-aligned rectangle on the table, in the table frame."""
-
-    centre_xy_m: tuple[float, float]
-    size_xy_m: tuple[float, float]
-
-    @field_validator("size_xy_m")
-    @classmethod
-    def _positive(cls, v: tuple[float, float]) -> tuple[float, float]:
-        if v[0] <= 0 or v[1] <= 0:
-            raise ValueError("both sides must be > 0")
-        return v
-
-    def bounds(self) -> tuple[float, float, float, float]:
-        """(x_min, x_max, y_min, y_max)."""
-        cx, cy = self.centre_xy_m
-        sx, sy = self.size_xy_m
-        return (cx - sx / 2, cx + sx / 2, cy - sy / 2, cy + sy / 2)
-
-
-class TableConfig(_Strict):
-    """Table top at z = 0 of the table frame; ``x_near_m`` is its edge nearest the robot."""
-
-    size_x_m: float = Field(0.8, gt=0)
-    size_y_m: float = Field(1.5, gt=0)
-    thickness_m: float = Field(0.03, gt=0)
-    x_near_m: float = 0.22
-    friction: float = Field(0.3, ge=0)
-
-    def bounds(self) -> tuple[float, float, float, float]:
-        return (self.x_near_m, self.x_near_m + self.size_x_m, -self.size_y_m / 2, self.size_y_m / 2)
-
-
-class MountingConfig(_Strict):
-    """Pose of the robot's ``base_link`` in the table frame (T_table_base)."""
-
-    p_table_base_m: tuple[float, float, float] = (0.0, 0.0, -0.08)
-    yaw_rad: float = 0.0
-
-
-class ObjectSpec(_Strict):
-    radius_m: float = Field(0.033, gt=0)
-    height_m: float = Field(0.115, gt=0)
-    mass_kg: float = Field(1.394, gt=0)
-    friction: float = Field(0.8, ge=0)
-
-
-class ObjectPlacement(_Strict):
-    colour: Colour
-    xy_m: tuple[float, float]
-
-
-class GoalPlacement(_Strict):
-    colour: Colour
-    xy_m: tuple[float, float]
-
-
-class ScenarioConfig(_Strict):
-    """What is on the table. Either generated from the seed, or given explicitly."""
-
-    n_objects: int = Field(5, ge=1, le=20)
-    object_area: Area = Area(centre_xy_m=(0.47, -0.15), size_xy_m=(0.35, 0.6))
-    goal_area: Area = Area(centre_xy_m=(0.44, 0.30), size_xy_m=(0.22, 0.4))
-    goal_radius_m: float = Field(0.10, gt=0)
-    min_separation_m: float = Field(0.08, gt=0)
-    objects: tuple[ObjectPlacement, ...] | None = None
-    goals: tuple[GoalPlacement, ...] | None = None
-
-    @model_validator(mode="after")
-    def _explicit_scene(self) -> ScenarioConfig:
-        if self.goals is not None:
-            colours = sorted(g.colour.value for g in self.goals)
-            if colours != ["blue", "red"]:
-                raise ValueError("goals: need exactly one red and one blue goal")
-        return self
-
-
-class GripperConfig(_Strict):
-    """A two-finger gripper of Robotiq 2F-85 size on ``tool0``."""
-
-    tcp_offset_m: float = Field(0.145, gt=0, description="tool0 to the centre of the finger pads")
-    stroke_m: float = Field(0.085, gt=0)
-    actuation_time_s: float = Field(0.6, gt=0)
-    force_n: float = Field(100.0, gt=0)
-
-
-class MotionLimits(_Strict):
-    """UR-like limits used by ruckig for every joint motion."""
-
-    joint_velocity_radps: float = Field(1.05, gt=0, le=math.pi)
-    joint_acceleration_radps2: float = Field(1.4, gt=0)
-    joint_jerk_radps3: float = Field(10.0, gt=0)
-    linear_speed_mps: float = Field(0.25, gt=0)
-    linear_acceleration_mps2: float = Field(1.2, gt=0)
-    linear_jerk_mps3: float = Field(10.0, gt=0)
-    max_joint_step_rad: float = Field(0.05, gt=0, description="per control step on a Cartesian line")
-
-
-class RobotConfig(_Strict):
-    home_joints_rad: tuple[float, float, float, float, float, float] = Field(
-        (0.0, -2.0, 1.7, -1.271, -1.571, 0.0),
-        description="tool0 0.43 m above the table, pointing down, behind the object area: the camera "
-        "across the table sees every top past the gripper (docs/perception.md)",
-    )
-    push_posture_joints_rad: tuple[float, float, float, float, float, float] = Field(
-        (0.0, -1.9, 1.9, -1.571, 1.571, 0.0),
-        description="IK seed for push keyframes: elbow up, wrist up, so the wrist stays above the table",
-    )
-    control_rate_hz: float = Field(125.0, gt=0)
-    limits: MotionLimits = MotionLimits()
-    gripper: GripperConfig = GripperConfig()
-    push_height_m: float = Field(
-        0.05, description="tool0 above the table during a push: the forearm's low end then reaches 9 mm "
-        "below the objects' tops (docs/pybullet.md)",
-    )
-    push_speed_mps: float = Field(0.25, gt=0, description="UR's moveL default; see docs/benchmarks.md")
-    approach_height_m: float = Field(0.20, gt=0, description="tool0 above the table before descending")
-    retract_lift_m: float = Field(0.10, gt=0)
-    grasp_height_m: float = Field(0.08, gt=0, description="finger pads above the table when grasping")
-    pregrasp_lift_m: float = Field(
-        0.145, gt=0, description="pregrasp/preplace above grasp/place; the carried object rises this much"
-    )
-    place_padding_m: float = Field(0.04, ge=0)
-
-
-# A carried object rises by exactly the pregrasp lift. With the reference's 0.10 m its bottom passes 1.5 cm
-# below the tops of 0.115 m objects and knocks over any it is carried across (seen in PyBullet).
-CARRY_CLEARANCE_M = 0.02
-
-
-class PlannerConfig(_Strict):
-    """Knobs of the push+pick planners' action set."""
-
-    goal_margin_m: float = Field(
-        0.005,
-        ge=0,
-        description="the executive aims for goal regions this much smaller than the true ones, so that a "
-        "perception error of a few mm cannot call an object on the border sorted",
-    )
-
-    push_contact_offsets_m: tuple[float, ...] = Field(
-        (0.05,),
-        min_length=1,
-        description="pushes offered per object: where along tool z (out from tool0) the arm meets it; "
-        "0.05 is the middle of the gripper palm's flat face, 0.13 the open fingers, negative the wrist",
-    )
-
-    @field_validator("push_contact_offsets_m")
-    @classmethod
-    def _on_the_arm(cls, v: tuple[float, ...]) -> tuple[float, ...]:
-        for offset in v:
-            if not -0.25 <= offset <= 0.16:
-                raise ValueError(f"{offset} m is off the arm's footprint (-0.25 to 0.16 m from tool0)")
-        return v
-
-
-class PredictionConfig(_Strict):
-    """The push predictor's model (see docs/push_calibration.md)."""
-
-    model_path: Path | None = Field(
-        None, description="push model JSON from `executive calibrate-push`; None: the packaged fit"
-    )
-
-
-class CameraConfig(_Strict):
-    """The RGB-D camera across the table from the robot, like the paper's Kinect (docs/perception.md)."""
-
-    source: Literal["pybullet", "recorded", "realsense"] = Field(
-        "pybullet", description="where frames come from: the simulated camera, a recording, a RealSense"
-    )
-    recorded_dir: Path | None = Field(None, description="frames to replay when source is 'recorded'")
-    record_dir: Path | None = Field(
-        None, description="save every captured frame here (docs/perception.md format) to replay it later"
-    )
-    serial: str | None = Field(None, description="RealSense: the device serial (default: the only one)")
-    fps: int = Field(30, ge=1, description="RealSense: stream rate")
-    extrinsics_path: Path | None = Field(
-        None, description="T_base_camera from `executive calibrate`; None: the simulated camera's own pose"
-    )
-    width_px: int = Field(640, ge=16)
-    height_px: int = Field(480, ge=16)
-    vertical_fov_deg: float = Field(43.0, gt=1, lt=170, description="simulated camera (Kinect v1: 43)")
-    p_table_eye_m: tuple[float, float, float] = Field(
-        (1.30, 0.0, 1.00), description="simulated camera position, table frame"
-    )
-    p_table_target_m: tuple[float, float, float] = Field(
-        (0.50, 0.0, 0.0), description="the point the simulated camera looks at, table frame"
-    )
-    near_m: float = Field(0.3, gt=0)
-    far_m: float = Field(3.0, gt=0)
-    depth_noise: Literal["none", "kinect"] = Field(
-        "none", description="'kinect': axial noise and disparity quantisation of a Kinect v1"
-    )
-
-    @model_validator(mode="after")
-    def _consistent(self) -> CameraConfig:
-        if self.far_m <= self.near_m:
-            raise ValueError(f"camera.far_m: {self.far_m} m must be beyond camera.near_m {self.near_m} m")
-        if math.dist(self.p_table_eye_m, self.p_table_target_m) < 1e-3:
-            raise ValueError("camera.p_table_target_m: the camera must look at a point away from its eye")
-        if self.source == "recorded" and self.recorded_dir is None:
-            raise ValueError("camera.recorded_dir: needed when camera.source is 'recorded'")
-        return self
-
-
-class CalibrationBoardConfig(_Strict):
-    """A ChArUco board lying flat on the table at a known pose, for `executive calibrate`."""
-
-    squares_x: int = Field(7, ge=3)
-    squares_y: int = Field(5, ge=3)
-    square_m: float = Field(0.04, gt=0)
-    marker_m: float = Field(0.03, gt=0)
-    dictionary: str = Field("DICT_5X5_100", description="an OpenCV aruco predefined dictionary name")
-    p_table_board_m: tuple[float, float, float] = Field(
-        (0.45, 0.0, 0.0),
-        description="centre of the printed squares (margin excluded), table frame; z: the board's thickness",
-    )
-    yaw_rad: float = Field(0.0, description="the board's x axis from the table's x, about z")
-
-    @model_validator(mode="after")
-    def _markers_fit(self) -> CalibrationBoardConfig:
-        if self.marker_m >= self.square_m:
-            raise ValueError(f"calibration_board.marker_m: {self.marker_m} m must be smaller than square_m")
-        return self
-
-
-class SegmentationConfig(_Strict):
-    """The point-cloud pipeline's thresholds (docs/perception.md explains each)."""
-
-    pixel_stride: int = Field(
-        2, ge=1, le=8, description="use every n-th pixel in rows and columns (2: 4 mm apart at 1.3 m)"
-    )
-    voxel_m: float = Field(0.004, gt=0, description="down-sampling voxel")
-    plane_distance_m: float = Field(0.006, gt=0, description="RANSAC inlier distance for the table plane")
-    plane_iterations: int = Field(200, ge=10)
-    max_table_tilt_deg: float = Field(10.0, gt=0, description="fitted table normal vs the expected one")
-    max_table_offset_m: float = Field(0.05, gt=0, description="fitted table height vs the expected one")
-    min_height_m: float = Field(0.015, gt=0, description="points this far above the table are objects")
-    top_band_m: float = Field(0.008, gt=0, description="points this close to the object height are tops")
-    cluster_eps_m: float = Field(0.012, gt=0, description="DBSCAN neighbour distance")
-    cluster_min_points: int = Field(6, ge=1, description="DBSCAN core-point neighbours")
-    min_disc_fraction: float = Field(
-        0.6, gt=0, le=1, description="a top cluster needs this share of a disc's area to be an object"
-    )
-    min_saturation: int = Field(80, ge=0, le=255, description="HSV saturation (OpenCV 0-255) of a colour")
-    min_value: int = Field(40, ge=0, le=255, description="HSV value (OpenCV 0-255) of a colour")
-    red_hue_deg: tuple[tuple[float, float], ...] = Field(
-        ((0.0, 20.0), (340.0, 360.0)), min_length=1, description="hue ranges (degrees) that are red"
-    )
-    blue_hue_deg: tuple[tuple[float, float], ...] = Field(
-        ((200.0, 260.0),), min_length=1, description="hue ranges (degrees) that are blue"
-    )
-
-    @field_validator("red_hue_deg", "blue_hue_deg")
-    @classmethod
-    def _hue_ranges(cls, v: tuple[tuple[float, float], ...]) -> tuple[tuple[float, float], ...]:
-        for low, high in v:
-            if not 0.0 <= low < high <= 360.0:
-                raise ValueError(f"({low}, {high}): a hue range needs 0 <= low < high <= 360 degrees")
-        return v
-
-
-class UR5Config(_Strict):
-    """The real arm over RTDE (docs/bringup.md); only read when ``driver`` is 'ur5'."""
-
-    host: str | None = Field(None, description="the controller's IP address")
-    fake_controller: bool = Field(
-        False, description="drive the fake controller (its arm: the PyBullet world) instead of a host"
-    )
-    dry_run: bool = Field(
-        False, description="connect receive-only, plan one action, print every motion; nothing moves"
-    )
-    control_rate_hz: float | None = Field(
-        None, gt=0, le=500, description="servoJ rate; None: from PolyScope's version (5.x: 500, else 125)"
-    )
-    servo_lookahead_s: float = Field(0.1, ge=0.03, le=0.2, description="servoJ lookahead_time")
-    servo_gain: float = Field(300.0, ge=100, le=2000, description="servoJ gain")
-    speed_scale: float = Field(
-        1.0, gt=0, le=1.0, description="every trajectory slowed to this fraction (first runs: 0.1-0.3)"
-    )
-    tcp_pose_m_rad: tuple[float, float, float, float, float, float] = Field(
-        (0.0, 0.0, 0.145, 0.0, 0.0, 0.0), description="setTcp: the finger-pad centre in the flange frame"
-    )
-    payload_kg: float = Field(0.925, ge=0, description="setPayload mass: a Robotiq 2F-85 with coupling")
-    payload_cog_m: tuple[float, float, float] = Field((0.0, 0.0, 0.058), description="setPayload's cog")
-    gripper_port: int = Field(63352, ge=1, le=65535, description="the Robotiq URCap's socket")
-    gripper_speed: int = Field(255, ge=0, le=255)
-    gripper_force: int = Field(100, ge=0, le=255)
-    connect_timeout_s: float = Field(5.0, gt=0)
-    stop_deceleration_radps2: float = Field(2.0, gt=0, description="stopJ's joint deceleration")
-    servo_stop_deceleration_mps2: float = Field(10.0, gt=0, description="servoStop's tool deceleration")
-
-
-class SafetyConfig(_Strict):
-    """The envelope every driver enforces before it sends a motion (executive/drivers/safety.py)."""
-
-    workspace_min_table_m: tuple[float, float, float] = Field(
-        (-0.35, -0.90, -0.02), description="box the tool (flange and TCP) must stay in, table frame"
-    )
-    workspace_max_table_m: tuple[float, float, float] = (1.10, 0.90, 0.90)
-    min_tool_height_m: float = Field(
-        0.15, description="tool0 above the table top, except in low motions (a grasp puts it at 0.225 m)"
-    )
-    low_motion_kinds: tuple[str, ...] = Field(
-        ("descend", "push", "retract"), description="motion labels allowed down to min_low_tool_height_m"
-    )
-    min_low_tool_height_m: float = Field(0.03, description="tool0 above the table on a push line")
-    max_tool_speed_mps: float = Field(1.5, gt=0, description="tool0 speed (UR's default TCP limit 1.5 m/s)")
-    max_joint_speed_radps: float = Field(3.0, gt=0, le=math.pi)
-
-    @model_validator(mode="after")
-    def _box(self) -> SafetyConfig:
-        pairs = zip(self.workspace_min_table_m, self.workspace_max_table_m, strict=True)
-        if any(lo >= hi for lo, hi in pairs):
-            raise ValueError("safety.workspace_min_table_m: must be below workspace_max_table_m on each axis")
-        return self
-
-
-class TimingConfig(_Strict):
-    """How ``robot_time_s`` is charged beyond the motions the driver measures (docs/benchmarks.md)."""
-
-    perception_charge_s: float = Field(
-        0.5,
-        ge=0,
-        description="fixed time charged per perception (one RGB-D capture and segmentation with the arm "
-        "at rest), the same for every method and perception source; truth perception itself is instant",
-    )
-
-
-class RunConfig(_Strict):
-    """Top level of a config file."""
-
-    seed: int = 0
-    method: Literal["push-pick", "pick"] = "push-pick"
-    driver: Literal["pybullet", "ur5"] = "pybullet"
-    perception: Literal["truth", "camera"] = "camera"
-    max_actions: int = Field(40, ge=1)
-    max_sim_time_s: float = Field(1800.0, gt=0)
-    tick_period_s: float = Field(0.05, gt=0)
-    physics_rate_hz: float = Field(240.0, gt=0)
-    table: TableConfig = TableConfig()
-    mounting: MountingConfig = MountingConfig()
-    object_spec: ObjectSpec = ObjectSpec()
-    scenario: ScenarioConfig = ScenarioConfig()
-    robot: RobotConfig = RobotConfig()
-    prediction: PredictionConfig = PredictionConfig()
-    planner: PlannerConfig = PlannerConfig()
-    timing: TimingConfig = TimingConfig()
-    ur5: UR5Config = UR5Config()
-    safety: SafetyConfig = SafetyConfig()
-    camera: CameraConfig = CameraConfig()
-    segmentation: SegmentationConfig = SegmentationConfig()
-    calibration_board: CalibrationBoardConfig = CalibrationBoardConfig()
-
-    @model_validator(mode="after")
-    def _carry_clears_the_objects(self) -> RunConfig:
-        lift = self.robot.pregrasp_lift_m
-        needed = self.object_spec.height_m + CARRY_CLEARANCE_M
-        if lift < needed:
-            raise ValueError(
-                f"robot.pregrasp_lift_m: {lift} m lifts a carried object into the others; needs >= "
-                f"{needed:.3f} m (object_spec.height_m + {CARRY_CLEARANCE_M})"
-            )
-        return self
+__all__ = [
+    "ARM_REACH_M",
+    "CARRY_CLEARANCE_M",
+    "MAX_OBJECTS",
+    "MIN_OBJECTS",
+    "Area",
+    "CalibrationBoardConfig",
+    "CameraConfig",
+    "ConfigError",
+    "FaultConfig",
+    "GoalPlacement",
+    "GripperConfig",
+    "MotionLimits",
+    "MountingConfig",
+    "ObjectPlacement",
+    "ObjectSpec",
+    "PlannerConfig",
+    "PredictionConfig",
+    "RecoveryConfig",
+    "RobotConfig",
+    "RunConfig",
+    "SafetyConfig",
+    "ScenarioConfig",
+    "SegmentationConfig",
+    "TableConfig",
+    "TimingConfig",
+    "UR5Config",
+    "check_scene_fits",
+    "config_from_dict",
+    "load_config",
+    "read_config_file",
+]
+
+
+_SHOW = reprlib.Repr()
+_SHOW.maxlevel, _SHOW.maxstring, _SHOW.maxother, _SHOW.maxlong = 2, 40, 40, 40
+_SHOW.maxlist = _SHOW.maxtuple = _SHOW.maxdict = _SHOW.maxset = 4
+_RELATIVE = re.compile(r"^([A-Za-z_][\w.\[\]]*): (.+)$", re.DOTALL)
+
+
+def _show(value: object) -> str:
+    """A short, one-line picture of a bad value (the value can be any parsed YAML, however big)."""
+    if value is None:
+        return "null"
+    if isinstance(value, float):
+        return f"{value:.6g}"
+    return _SHOW.repr(value).replace("\n", "\\n")
+
+
+def _where(loc: Sequence[int | str]) -> str:
+    """``("scenario", "objects", 0, "colour")`` -> ``scenario.objects[0].colour``."""
+    out = ""
+    for part in loc:
+        out += f"[{part}]" if isinstance(part, int) else (f".{part}" if out else str(part))
+    return out
+
+
+def _model_in(annotation: object) -> type[BaseModel] | None:
+    if isinstance(annotation, type) and issubclass(annotation, BaseModel):
+        return annotation
+    for arg in get_args(annotation):
+        found = _model_in(arg)
+        if found is not None:
+            return found
+    return None
+
+
+def _model_at(loc: Sequence[int | str]) -> type[BaseModel] | None:
+    """The config section at ``loc`` (list indices skipped), or None past the schema."""
+    model: type[BaseModel] = RunConfig
+    for part in loc:
+        if isinstance(part, int):
+            continue
+        info = model.model_fields.get(part)
+        found = None if info is None else _model_in(info.annotation)
+        if found is None:
+            return None
+        model = found
+    return model
+
+
+def _field_at(loc: Sequence[int | str]) -> FieldInfo | None:
+    if not loc or not isinstance(loc[-1], str):
+        return None
+    model = _model_at(loc[:-1])
+    return None if model is None else model.model_fields.get(loc[-1])
+
+
+def _allowed_range(info: FieldInfo | None) -> str | None:
+    """``1 to 20``, ``> 0``, ``> 0 and <= 3.14``: the field's declared bounds, or None."""
+    low: tuple[str, str, bool] | None = None
+    high: tuple[str, str, bool] | None = None
+    for bound in [] if info is None else info.metadata:
+        if isinstance(bound, annotated_types.Gt):
+            low = (f"> {_show(bound.gt)}", _show(bound.gt), False)
+        elif isinstance(bound, annotated_types.Ge):
+            low = (f">= {_show(bound.ge)}", _show(bound.ge), True)
+        elif isinstance(bound, annotated_types.Lt):
+            high = (f"< {_show(bound.lt)}", _show(bound.lt), False)
+        elif isinstance(bound, annotated_types.Le):
+            high = (f"<= {_show(bound.le)}", _show(bound.le), True)
+    if low is not None and high is not None:
+        return f"{low[1]} to {high[1]}" if low[2] and high[2] else f"{low[0]} and {high[0]}"
+    if low is not None:
+        return low[0]
+    return None if high is None else high[0]
+
+
+def _unknown_key(loc: Sequence[int | str]) -> str:
+    section = _model_at(loc[:-1])
+    if section is None:
+        return "unknown key"
+    known = sorted(section.model_fields)
+    close = difflib.get_close_matches(str(loc[-1]), known, n=1)
+    if close:
+        return f"unknown key (did you mean {close[0]!r}?)"
+    return f"unknown key (known: {', '.join(known)})"
+
+
+def _problem(error: Mapping[str, Any]) -> tuple[str, str]:
+    """(where, what) of one pydantic error, in the project's words."""
+    loc: tuple[int | str, ...] = tuple(error["loc"])
+    kind, msg, value = error["type"], str(error["msg"]), error.get("input")
+    ctx = error.get("ctx") or {}
+    if kind in ("value_error", "assertion_error"):
+        msg = msg.removeprefix("Value error, ").removeprefix("Assertion failed, ")
+        named = _RELATIVE.match(msg)
+        if named is not None:  # a section's cross-field check names its field relative to the section
+            return _where((*loc, named.group(1))), named.group(2)
+        return _where(loc), msg
+    if kind == "extra_forbidden":
+        return _where(loc), _unknown_key(loc)
+    if kind == "invalid_key":
+        where = _where(loc[:-1]) or "top level"
+        return where, f"key {_show(value)} ({type(value).__name__}) is not a string; keys must be strings"
+    if kind == "missing":
+        if loc and isinstance(loc[-1], int):
+            return _where(loc[:-1]), f"too few values (item {loc[-1]} is missing)"
+        return _where(loc), "missing (required)"
+    if kind in ("greater_than", "greater_than_equal", "less_than", "less_than_equal"):
+        allowed = _allowed_range(_field_at(loc))
+        if allowed is None:
+            op = {"greater_than": ">", "greater_than_equal": ">=", "less_than": "<", "less_than_equal": "<="}
+            allowed = f"{op[kind]} {next(iter(ctx.values()), '?')}"
+        return _where(loc), f"must be {allowed}, got {_show(value)}"
+    if kind == "finite_number":
+        return _where(loc), f"must be a finite number, got {_show(value)}"
+    if kind == "enum" and loc and loc[-1] == "colour":
+        known = ", ".join(c.value for c in Colour)
+        return _where(loc), f"unknown colour {_show(value)} (known: {known})"
+    if kind == "literal_error" and len(loc) >= 2 and loc[0] == "faults" and loc[-1] == "kind":
+        return _where(loc), f"unknown fault kind {_show(value)} (known: {', '.join(FAULT_KINDS)})"
+    if kind in ("enum", "literal_error"):
+        return _where(loc), f"must be {ctx.get('expected', 'one of the allowed values')}, got {_show(value)}"
+    if kind == "path_type":
+        return _where(loc), f"must be a path (text), got {type(value).__name__} {_show(value)}"
+    if kind in ("model_type", "model_attributes_type", "dict_type"):
+        got = "nothing (an empty section)" if value is None else f"{type(value).__name__} {_show(value)}"
+        return _where(loc), f"must be a mapping of its settings, got {got}"
+    msg = msg.replace("Input should be", "must be", 1).split(",")[0]
+    return _where(loc), f"{msg}; got {_show(value)}"
 
 
 def _format_error(err: ValidationError) -> str:
-    first = err.errors()[0]
-    msg = first["msg"]
-    if not first["loc"] and msg.startswith("Value error, "):
-        return msg.removeprefix("Value error, ")  # a cross-field check names its own fields
-    where = ".".join(str(p) for p in first["loc"]) or "<root>"
-    if first["type"] == "extra_forbidden":
-        msg = "unknown key"
-    return f"{where}: {msg}"
+    where, what = _problem(err.errors()[0])
+    text = f"{where}: {what}" if where else what
+    return " ".join(text.split())  # one line, whatever a value held
 
 
-def config_from_dict(data: dict[str, Any]) -> RunConfig:
+def config_from_dict(data: Mapping[str, Any]) -> RunConfig:
+    """Validate a parsed config; any problem is a ConfigError naming the field and the reason."""
+    if not isinstance(data, Mapping):
+        raise ConfigError(f"the top level must be a mapping of config sections, got {type(data).__name__}")
     try:
-        return RunConfig.model_validate(data)
+        config = RunConfig.model_validate(data)
     except ValidationError as err:
         raise ConfigError(_format_error(err)) from None
+    except RecursionError:
+        raise ConfigError("nested too deeply to be a config") from None
+    check_scene_fits(config)
+    return config
 
 
-def load_config(path: Path | str | None, overrides: dict[str, Any] | None = None) -> RunConfig:
-    """Read a YAML config (or the defaults when ``path`` is None) and apply dotted ``overrides``."""
-    data: dict[str, Any] = {}
-    if path is not None:
-        p = Path(path)
+def _check_counts(data: Mapping[str, Any], config: RunConfig) -> None:
+    """An explicit scene and an explicit ``n_objects`` that disagree (e.g. ``--objects 4`` with a file
+    listing 6 objects: the list wins, silently, otherwise). Checked for files and flags only: a dumped
+    config (``model_dump``) carries the default ``n_objects`` beside any scene."""
+    scenario = data.get("scenario")
+    objects = config.scenario.objects
+    explicit_count = isinstance(scenario, Mapping) and "n_objects" in scenario
+    if explicit_count and objects is not None and len(objects) != config.scenario.n_objects:
+        raise ConfigError(
+            f"scenario.n_objects: {config.scenario.n_objects}, but scenario.objects lists {len(objects)} "
+            f"object{'' if len(objects) == 1 else 's'}; make them agree or drop n_objects"
+        )
+
+
+def _parse_config_text(text: str, p: Path) -> object:
+    if p.suffix.lower() == ".json":
         try:
-            loaded = yaml.safe_load(p.read_text())
-        except FileNotFoundError:
-            raise ConfigError(f"{p}: no such config file") from None
-        except yaml.YAMLError as err:
-            raise ConfigError(f"{p}: not valid YAML ({err.__class__.__name__})") from None
-        if loaded is None:
-            loaded = {}
-        if not isinstance(loaded, dict):
-            raise ConfigError(f"{p}: the top level must be a mapping")
-        data = loaded
+            return json.loads(text)
+        except json.JSONDecodeError as err:
+            where = f"line {err.lineno}, column {err.colno}"
+            raise ConfigError(f"{p}: not valid JSON at {where}: {err.msg}") from None
+        except RecursionError:
+            raise ConfigError(f"{p}: not valid JSON: nested too deeply") from None
+    try:
+        return yaml.safe_load(text)
+    except yaml.MarkedYAMLError as err:
+        mark = err.problem_mark or err.context_mark
+        where = f" at line {mark.line + 1}, column {mark.column + 1}" if mark is not None else ""
+        problem = err.problem or err.context or err.__class__.__name__
+        raise ConfigError(f"{p}: not valid YAML{where}: {' '.join(str(problem).split())}") from None
+    except yaml.YAMLError as err:  # e.g. a ReaderError: a character YAML does not allow
+        raise ConfigError(f"{p}: not valid YAML: {' '.join(str(err).split())}") from None
+    except RecursionError:
+        raise ConfigError(f"{p}: not valid YAML: nested too deeply") from None
+
+
+def read_config_file(path: Path | str) -> dict[str, Any]:
+    """The parsed mapping of a YAML (or ``.json``) config file; ConfigError if unreadable or not a mapping."""
+    p = Path(path)
+    try:
+        text = p.read_text(encoding="utf-8")
+    except FileNotFoundError:
+        raise ConfigError(f"{p}: no such config file") from None
+    except IsADirectoryError:
+        raise ConfigError(f"{p}: is a directory, not a config file") from None
+    except UnicodeDecodeError:
+        raise ConfigError(f"{p}: not a text file (not UTF-8)") from None
+    except OSError as err:
+        raise ConfigError(f"{p}: cannot read: {err.strerror or err}") from None
+    loaded = _parse_config_text(text, p)
+    kind = "JSON" if p.suffix.lower() == ".json" else "YAML"
+    if loaded is None:
+        raise ConfigError(f"{p}: empty {kind}, no settings (for the defaults leave it out, or write {{}})")
+    if not isinstance(loaded, dict):
+        shown = "a list" if isinstance(loaded, list) else f"a single {type(loaded).__name__} value"
+        raise ConfigError(f"{p}: the top level must be a mapping of config sections, got {shown}")
+    return loaded
+
+
+def load_config(path: Path | str | None, overrides: Mapping[str, Any] | None = None) -> RunConfig:
+    """Read a YAML or JSON config (or the defaults when ``path`` is None) and apply dotted ``overrides``."""
+    data: dict[str, Any] = {} if path is None else read_config_file(path)
     for dotted, value in (overrides or {}).items():
         node = data
         *parents, leaf = dotted.split(".")
-        for key in parents:
+        for i, key in enumerate(parents):
             child = node.setdefault(key, {})
             if not isinstance(child, dict):
-                raise ConfigError(f"{dotted}: {key} is not a mapping")
+                where = ".".join(parents[: i + 1])
+                raise ConfigError(f"{where}: must be a mapping of its settings (to set {dotted}), got "
+                                  f"{type(child).__name__} {_show(child)}")
             node = child
         node[leaf] = value
-    return config_from_dict(data)
+    config = config_from_dict(data)
+    _check_counts(data, config)
+    return config

@@ -2,12 +2,14 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+import threading
+from dataclasses import dataclass, field
 
 import numpy as np
 
 from executive.config import RunConfig
 from executive.drivers.protocol import Driver
+from executive.faults import FaultInjector
 from executive.geometry import Matrix4
 from executive.motion.generator import MotionGenerator
 from executive.perception.protocol import ObjectPerception
@@ -27,3 +29,5 @@ class ExecutiveContext:
     T_table_base: Matrix4
     rng: np.random.Generator
     log: EpisodeLog
+    faults: FaultInjector = field(default_factory=FaultInjector.none)  # what this run injects, if anything
+    stop: threading.Event = field(default_factory=threading.Event)  # set by the operator (Ctrl-C): stop now

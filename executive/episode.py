@@ -7,6 +7,8 @@ episode always ends, sorted or not, with the robot at rest.
 
 from __future__ import annotations
 
+import contextlib
+import threading
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, replace
@@ -15,12 +17,17 @@ from typing import Any
 
 import py_trees
 
+from executive.behaviours.base import LOST_KEY, UNREACHABLE_KEY
 from executive.config import RunConfig
 from executive.context import ExecutiveContext
 from executive.drivers.factory import make_driver
+from executive.drivers.protocol import Driver, DriverError
+from executive.faults import FaultInjector
 from executive.motion.generator import MotionGenerator
+from executive.motion.injected_ik import InjectedIKFailures
 from executive.motion.kinematics import UR5Kinematics
-from executive.perception.factory import make_perception
+from executive.perception.dropout import DropoutPerception
+from executive.perception.factory import check_perception, make_perception
 from executive.perception.protocol import ObjectPerception
 from executive.planning.factory import make_planners
 from executive.planning.predict import objects_off_table
@@ -32,6 +39,11 @@ from executive.world import GoalRegion, WorldState
 TREES_DIR = Path(__file__).resolve().parent.parent / "trees"
 DEFAULT_TREES = {"push-pick": "push_pick.yaml", "pick": "pick.yaml"}
 PLANNER_BY_METHOD = {"push-pick": "greedy", "pick": "pick-only"}
+# The tree's own "Time Budget Left?" ends a run at max_sim_time_s; the runner's hard stop is a little
+# later, only for trees without that guard (it preempts whatever runs: outcome time-budget).
+RUNNER_GRACE_S = 30.0
+AT_REST_RADPS = 0.01  # the arm counts as at rest below this joint speed
+SETTLE_LIMIT_S = 2.0  # after the end, the driver gets this long (robot time) to come to rest
 
 
 def default_tree_path(method: str) -> Path:
@@ -51,8 +63,13 @@ def run_episode(
     tree_path: Path | None = None,
     on_action: Callable[[ActionRecord], None] | None = None,
     perception_debug_dir: Path | None = None,
+    stop: threading.Event | None = None,
 ) -> EpisodeResult:
-    """Run one episode to its end and return its summary (the ``--json`` object) and log."""
+    """Run one episode to its end and return its summary (the ``--json`` object) and log.
+
+    ``stop`` is the operator's stop request (the CLI sets it on Ctrl-C): the tree's root guard then
+    cancels the running motion and ends the run with ``abort_reason`` ``stop-requested``.
+    """
     tree_file = tree_path or default_tree_path(config.method)
     root = load_tree(tree_file)  # invalid trees fail here, before anything connects or moves
     scene_rng, plan_rng = episode_rngs(config.seed)
@@ -60,44 +77,65 @@ def run_episode(
     T_tb = T_table_base(config.mounting)
     if config.ur5.dry_run:  # nothing moves, so the table never changes: one decision is the plan
         config = config.model_copy(update={"max_actions": 1})
-    setup = make_driver(config, scene)
-    driver = setup.driver
+    # Everything that can be refused is built or checked before a robot is connected.
+    T_base_camera = check_perception(config, perception_debug_dir)
     kinematics = UR5Kinematics()
     motion = MotionGenerator(kinematics, config.robot.limits, config.robot.control_rate_hz)
+    planners = make_planners(config, T_tb, motion)
+    faults = FaultInjector.from_specs(config.faults, config.seed)
+    setup = make_driver(config, scene, faults)
+    driver = setup.driver
     log = EpisodeLog()
     driver.connect()
     perception: ObjectPerception | None = None
+    error: str | None = None
     try:
         perception = make_perception(
-            config, setup, T_tb, scene.goals, sensor_rng(config.seed), perception_debug_dir
+            config, setup, T_tb, scene.goals, sensor_rng(config.seed), T_base_camera, perception_debug_dir
         )
+        if faults.configured("perception-dropout"):
+            perception = DropoutPerception(perception, faults, driver.now_s)
+        executing = motion
+        if faults.configured("ik-failure"):  # the planners keep the clean generator (injected_ik.py)
+            executing = InjectedIKFailures(
+                kinematics, config.robot.limits, config.robot.control_rate_hz, faults, driver.now_s
+            )
         context = ExecutiveContext(
             config=config,
             driver=driver,
             perception=perception,
-            motion=motion,
-            planners=make_planners(config, T_tb, motion),
+            motion=executing,
+            planners=planners,
             goals=aimed_goals(scene.goals, config.planner.goal_margin_m),
             T_table_base=T_tb,
             rng=plan_rng,
             log=log,
+            faults=faults,
+            stop=stop if stop is not None else threading.Event(),
         )
         tree = py_trees.trees.BehaviourTree(root)
         tree.setup(context=context)
         reported = 0
         wall_start = time.perf_counter()
-        while driver.now_s() < config.max_sim_time_s:
-            tree.tick()
-            # An action's record is complete once the next perception has measured its outcome.
-            while on_action is not None and reported < len(log.actions) - 1:
-                on_action(log.actions[reported])
-                reported += 1
-            if tree.root.status in (py_trees.common.Status.SUCCESS, py_trees.common.Status.FAILURE):
-                break
-            driver.advance(config.tick_period_s)
+        try:
+            while driver.now_s() < config.max_sim_time_s + RUNNER_GRACE_S:
+                tree.root.tick_once()  # BehaviourTree.tick() would also walk all ~140 nodes for visitors
+                # An action's record is complete once the next perception has measured its outcome.
+                while on_action is not None and reported < len(log.actions) - 1:
+                    on_action(log.actions[reported])
+                    reported += 1
+                if tree.root.status in (py_trees.common.Status.SUCCESS, py_trees.common.Status.FAILURE):
+                    break
+                driver.advance(config.tick_period_s)
+        except Exception as err:  # a bug must still leave the robot held and a report written
+            error = f"{type(err).__name__}: {err}"
+            log.record_abort("internal-error", error)
         status = tree.root.status
         if status == py_trees.common.Status.RUNNING:
-            tree.interrupt()  # out of simulated time: preempt, which cancels any running motion
+            tree.interrupt()  # out of time (or an error): preempt, which cancels any running motion
+        if error is not None:
+            _cancel_quietly(driver)
+        at_rest = _settle(driver)
         wall_s = time.perf_counter() - wall_start
         if on_action is not None:
             for record in log.actions[reported:]:
@@ -106,6 +144,7 @@ def run_episode(
         judged = setup.truth.true_objects() if setup.truth is not None else perception.perceive()
         final = WorldState(objects=judged, goals=scene.goals)
         summary = _summary(config, tree_file, context, final, status, wall_s)
+        summary["at_rest"] = at_rest
         monitor = getattr(driver, "envelope_monitor", None)
         if monitor is not None:  # every command the driver sent, checked against the safety envelope
             summary["safety"] = monitor.summary()
@@ -117,6 +156,32 @@ def run_episode(
             perception.close()
         driver.close()
     return EpisodeResult(summary=summary, log=log, final_world=final, tree_status=status)
+
+
+def _cancel_quietly(driver: Driver) -> None:
+    with contextlib.suppress(DriverError):
+        driver.cancel()
+
+
+def _settle(driver: Driver) -> bool:
+    """Let the arm come to rest after the run (bounded), and say whether it did.
+
+    A stopped or disconnected robot is held by its controller: there is nothing to wait for here.
+    """
+    velocities = getattr(driver, "joint_velocities", None)
+    if velocities is None:
+        return True  # the driver cannot say; its cancel() and motions end at rest by contract
+    waited_s = 0.0
+    while True:
+        try:
+            if float(max(abs(v) for v in velocities())) < AT_REST_RADPS:
+                return True
+        except DriverError:
+            return True
+        if waited_s >= SETTLE_LIMIT_S:
+            return False
+        driver.advance(0.05)
+        waited_s += 0.05
 
 
 def aimed_goals(goals: tuple[GoalRegion, ...], margin_m: float) -> tuple[GoalRegion, ...]:
@@ -137,17 +202,24 @@ def _summary(
 ) -> dict[str, Any]:
     log = context.log
     motion_s = sum(r.robot_time_s for r in log.actions)
-    perception_s = len(log.perceptions) * config.timing.perception_charge_s
+    frames = len(log.perceptions) + log.failed_perceptions
+    perception_s = frames * config.timing.perception_charge_s
+    abort_reason: str | None = None
     if final.all_sorted():
         outcome = "sorted"
     elif config.ur5.dry_run:
         outcome = "dry-run"  # one action planned and printed, nothing moved
-    elif status == py_trees.common.Status.FAILURE:
-        outcome = "stopped"
-    elif status == py_trees.common.Status.SUCCESS:
-        outcome = "missed"  # the tree saw the table sorted, the simulator disagrees: perception missed some
     else:
-        outcome = "out-of-time"
+        outcome = "aborted"
+        if log.abort_reason is not None:
+            abort_reason = log.abort_reason
+        elif status == py_trees.common.Status.SUCCESS:
+            abort_reason = "goal-missed"  # the tree saw the table sorted, the judge disagrees
+        elif status == py_trees.common.Status.FAILURE:
+            abort_reason = "action-failed"  # a failure no recovery branch took
+        else:
+            abort_reason = "time-budget"
+    storage = py_trees.blackboard.Blackboard.storage
     return {
         "method": config.method,
         "planner": "+".join(log.planners_used()) or PLANNER_BY_METHOD[config.method],
@@ -159,12 +231,20 @@ def _summary(
         "misplaced": list(final.misplaced()),
         "off_table": list(objects_off_table(final, config.table)),
         "outcome": outcome,
+        "abort_reason": abort_reason,
+        "abort_detail": (log.abort_detail or log.last_failure_reason()) if abort_reason else "",
+        "recoveries": [r.jsonable() for r in log.recoveries],
+        "faults_injected": context.faults.jsonable(),
+        "lost_objects": sorted(storage.get(LOST_KEY) or ()),
+        "unreachable_objects": sorted(storage.get(UNREACHABLE_KEY) or ()),
         "actions": log.counts_by_kind(),
         # Robot time (docs/benchmarks.md, "Timing model"): every motion the driver ran plus a fixed
-        # charge per perception the tree made, so a real camera's cost is in the comparison.
-        "robot_time_s": round(motion_s + perception_s, 4),
+        # charge per perception the tree made (so a real camera's cost is in the comparison), plus
+        # any time held in a stop waiting to resume.
+        "robot_time_s": round(motion_s + perception_s + log.wait_time_s, 4),
         "motion_time_s": round(motion_s, 4),
-        "perceptions": len(log.perceptions),
+        "wait_time_s": round(log.wait_time_s, 4),  # held in a protective stop / without a link
+        "perceptions": frames,
         "perception_time_s": round(perception_s, 4),
         "sim_time_s": round(context.driver.now_s(), 4),
         "planning_time_s": round(log.planning_time_s, 4),

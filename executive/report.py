@@ -33,6 +33,7 @@ class ActionRecord:
     robot_time_s: float = 0.0
     motions: list[tuple[str, float]] = field(default_factory=list)
     failure: str | None = None
+    p_table_predicted: dict[int, tuple[float, float]] = field(default_factory=dict)
 
     def line(self) -> str:
         achieved = "?" if self.achieved_heuristic is None else f"{self.achieved_heuristic:.3f}"
@@ -47,6 +48,19 @@ class ActionRecord:
         return text
 
 
+@dataclass(frozen=True)
+class RecoveryRecord:
+    """One run of a recovery branch of the tree (a ``Recovery`` node), and the failure that caused it."""
+
+    t_s: float
+    branch: str
+    node: str
+    detail: str
+
+    def jsonable(self) -> dict[str, Any]:
+        return {"t_s": round(self.t_s, 3), "branch": self.branch, "node": self.node, "detail": self.detail}
+
+
 @dataclass
 class EpisodeLog:
     perceptions: list[tuple[float, tuple[ObjectState, ...]]] = field(default_factory=list)
@@ -54,6 +68,23 @@ class EpisodeLog:
     failures: list[tuple[float, str, str]] = field(default_factory=list)
     unmatched: list[tuple[float, str]] = field(default_factory=list)  # clusters perception could not explain
     planning_time_s: float = 0.0
+    failed_perceptions: int = 0  # frames that gave no usable view (charged like any perception)
+    wait_time_s: float = 0.0  # robot time spent held in a stop, waiting to resume (part of the task's time)
+    recoveries: list[RecoveryRecord] = field(default_factory=list)
+    abort_reason: str | None = None  # the typed reason of the first Abort, if the tree gave up
+    abort_detail: str = ""
+
+    def record_recovery(self, branch: str, node: str, detail: str, t_s: float) -> None:
+        self.recoveries.append(RecoveryRecord(t_s, branch, node, detail))
+
+    def record_abort(self, reason: str, detail: str) -> None:
+        """The first abort wins: later ones are consequences (the tree unwinding)."""
+        if self.abort_reason is None:
+            self.abort_reason = reason
+            self.abort_detail = detail
+
+    def last_failure_reason(self) -> str:
+        return self.failures[-1][2] if self.failures else ""
 
     def record_perception(
         self, objects: tuple[ObjectState, ...], heuristic: float, t_s: float, unmatched: tuple[str, ...] = ()
@@ -79,6 +110,7 @@ class EpisodeLog:
                 started_s=t_s,
                 candidates=len(plan.candidates),
                 planner=plan.planner,
+                p_table_predicted={o.object_id: o.p_table_object for o in plan.chosen.predicted.objects},
             )
         )
 

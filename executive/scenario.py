@@ -45,8 +45,10 @@ def T_table_base(mounting: MountingConfig) -> Matrix4:
     return make_transform(rot_z(mounting.yaw_rad), mounting.p_table_base_m)
 
 
-def _uniform_in(area: Area, rng: np.random.Generator) -> tuple[float, float]:
+def _uniform_in(area: Area, rng: np.random.Generator, field: str) -> tuple[float, float]:
     x_min, x_max, y_min, y_max = area.bounds()
+    if not all(math.isfinite(v) for v in (x_min, x_max, y_min, y_max, x_max - x_min, y_max - y_min)):
+        raise ConfigError(f"{field}: {area.size_xy_m[0]} x {area.size_xy_m[1]} m is too large to sample from")
     return (float(rng.uniform(x_min, x_max)), float(rng.uniform(y_min, y_max)))
 
 
@@ -68,14 +70,19 @@ def generate_scene(config: ScenarioConfig, rng: np.random.Generator) -> Scene:
 
 def _sample_goals(config: ScenarioConfig, rng: np.random.Generator) -> tuple[GoalRegion, ...]:
     for _ in range(MAX_SAMPLING_ATTEMPTS):
-        red = _uniform_in(config.goal_area, rng)
-        blue = _uniform_in(config.goal_area, rng)
+        red = _uniform_in(config.goal_area, rng, "scenario.goal_area")
+        blue = _uniform_in(config.goal_area, rng, "scenario.goal_area")
         if math.dist(red, blue) >= 2 * config.goal_radius_m:
             return (
                 GoalRegion(Colour.RED, red, config.goal_radius_m),
                 GoalRegion(Colour.BLUE, blue, config.goal_radius_m),
             )
-    raise ConfigError("scenario.goal_area: too small for two non-overlapping goal circles")
+    w, h = config.goal_area.size_xy_m
+    raise ConfigError(
+        f"scenario.goal_area: {w} x {h} m is too small for two goal circles of radius "
+        f"{config.goal_radius_m} m (scenario.goal_radius_m) that do not overlap: none found in "
+        f"{MAX_SAMPLING_ATTEMPTS} tries"
+    )
 
 
 def _balanced_colours(n: int, rng: np.random.Generator) -> list[Colour]:
@@ -93,14 +100,16 @@ def _sample_objects(config: ScenarioConfig, rng: np.random.Generator) -> tuple[O
     objects: list[ObjectState] = []
     for object_id, colour in enumerate(_balanced_colours(config.n_objects, rng)):
         for _ in range(MAX_SAMPLING_ATTEMPTS):
-            p = _uniform_in(config.object_area, rng)
+            p = _uniform_in(config.object_area, rng, "scenario.object_area")
             if all(math.dist(p, o.p_table_object) >= config.min_separation_m for o in objects):
                 objects.append(ObjectState(object_id, colour, p))
                 break
         else:
+            w, h = config.object_area.size_xy_m
             raise ConfigError(
                 f"scenario.n_objects: {config.n_objects} objects do not fit in scenario.object_area "
-                f"{config.min_separation_m} m apart"
+                f"({w} x {h} m) {config.min_separation_m} m apart (scenario.min_separation_m): only "
+                f"{len(objects)} placed in {MAX_SAMPLING_ATTEMPTS} tries; enlarge the area or place fewer"
             )
     return tuple(objects)
 

@@ -19,8 +19,9 @@ Format::
 
 from __future__ import annotations
 
-from collections.abc import Callable, Mapping
-from dataclasses import dataclass, field
+import math
+import reprlib
+from collections.abc import Mapping
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
@@ -28,146 +29,92 @@ import py_trees
 import yaml
 from py_trees.behaviour import Behaviour
 
-from executive.behaviours import (
-    PLANNER_NAMES,
-    AllSorted,
-    Approach,
-    Home,
-    IsAction,
-    LiftClear,
-    MarkActionFailed,
-    Perceive,
-    PickAndPlace,
-    Plan,
-    Push,
-    Retract,
-    StepBudgetLeft,
-)
+from executive.tree_registry import BEHAVIOURS, COMPOSITES, DECORATORS, DEFAULT_MEMORY, Param, known_types
 
 if TYPE_CHECKING:
     from executive.context import ExecutiveContext
 
-# Memory on by default: a sequence without memory restarts from its first child every tick, which would
-# re-plan or re-start a finished motion while a later sibling runs. Reactive guards must opt out.
-DEFAULT_MEMORY = True
+MAX_DEPTH = 100
+"""Nodes nested deeper than this are refused (a real tree is a dozen levels; Python's stack is finite)."""
+MAX_NODES = 10_000
+"""A tree of more nodes is refused: YAML aliases can make a short file describe an exponential tree."""
+
+_SHOW = reprlib.Repr()
+_SHOW.maxlevel, _SHOW.maxstring, _SHOW.maxother, _SHOW.maxlong = 2, 40, 40, 40
+_SHOW.maxlist = _SHOW.maxtuple = _SHOW.maxdict = _SHOW.maxset = 4
+
+
+def _show(value: object) -> str:
+    """A short one-line picture of any parsed value."""
+    return _SHOW.repr(value)
+
+
+def _one_line(text: str) -> str:
+    return " ".join(text.split())
 
 
 class TreeFileError(ValueError):
     """A tree file (or dict) that cannot be built; the one-line message says where and why."""
 
 
-@dataclass(frozen=True)
-class Param:
-    kind: type[bool] | type[int] | type[float] | type[str]
-    required: bool = False
-    choices: tuple[str, ...] = ()
-    positive: bool = False
-    help: str = ""
-
-    def check(self, value: object) -> str | None:
-        """Why ``value`` is not acceptable, or None."""
-        if isinstance(value, bool) and self.kind is not bool:
-            return f"expected {self.kind.__name__}, got bool"
-        ok = isinstance(value, int | float) if self.kind is float else isinstance(value, self.kind)
-        if not ok:
-            return f"expected {self.kind.__name__}, got {type(value).__name__}"
-        if self.choices and value not in self.choices:
-            return f"{value!r} is not one of {', '.join(self.choices)}"
-        if self.positive and isinstance(value, int | float) and value <= 0:
-            return f"must be > 0, got {value}"
-        return None
-
-
-@dataclass(frozen=True)
-class BehaviourType:
-    factory: Callable[..., Behaviour]
-    summary: str
-    params: Mapping[str, Param] = field(default_factory=dict)
-
-
-_TIMEOUT = {"timeout_factor": Param(float, positive=True, help="step timeout = duration * factor + margin")}
-
-BEHAVIOURS: dict[str, BehaviourType] = {
-    "Perceive": BehaviourType(Perceive, "perceive the table into /perception/objects and /perception/world"),
-    "AllSorted": BehaviourType(AllSorted, "SUCCESS iff every perceived object is in its goal region"),
-    "StepBudgetLeft": BehaviourType(
-        StepBudgetLeft,
-        "SUCCESS while fewer than max_actions actions were planned",
-        {"max_actions": Param(int, positive=True, help="default: config max_actions")},
-    ),
-    "Plan": BehaviourType(
-        Plan, "plan the next action into /planning/plan", {"planner": Param(str, choices=PLANNER_NAMES)}
-    ),
-    "IsAction": BehaviourType(
-        IsAction, "SUCCESS iff the plan's action is of this kind",
-        {"kind": Param(str, required=True, choices=("push", "pick"))},
-    ),
-    "Approach": BehaviourType(Approach, "move above the push start, then down to it", _TIMEOUT),
-    "Push": BehaviourType(Push, "constant-speed line to the push end", _TIMEOUT),
-    "Retract": BehaviourType(Retract, "straight up after the push", _TIMEOUT),
-    "PickAndPlace": BehaviourType(PickAndPlace, "overhead pick, carry, place, release", _TIMEOUT),
-    "Home": BehaviourType(Home, "joint move to the home posture", _TIMEOUT),
-    "LiftClear": BehaviourType(LiftClear, "recovery: lift straight up unless already clear", _TIMEOUT),
-    "MarkActionFailed": BehaviourType(
-        MarkActionFailed, "recovery: exclude the failed action from planning until an action succeeds"
-    ),
-}
-
-COMPOSITES: dict[str, type[py_trees.composites.Sequence] | type[py_trees.composites.Selector]] = {
-    "Sequence": py_trees.composites.Sequence,
-    "Fallback": py_trees.composites.Selector,
-    "Selector": py_trees.composites.Selector,
-}
-
-DECORATORS: dict[str, tuple[Callable[..., Behaviour], Mapping[str, Param]]] = {
-    "SuccessIsRunning": (py_trees.decorators.SuccessIsRunning, {}),
-    "Inverter": (py_trees.decorators.Inverter, {}),
-    "FailureIsSuccess": (py_trees.decorators.FailureIsSuccess, {}),
-    "Retry": (py_trees.decorators.Retry, {"num_failures": Param(int, required=True, positive=True)}),
-}
-
-
-def known_types() -> list[str]:
-    return sorted([*BEHAVIOURS, *COMPOSITES, *DECORATORS])
-
-
 class _Builder:
     def __init__(self, source: str) -> None:
         self.source = source
+        self.nodes = 0
 
     def error(self, path: str, reason: str) -> TreeFileError:
-        return TreeFileError(f"{self.source}: {path}: {reason}")
+        if len(path) > 120:  # a deep node: its first and last steps say where
+            path = f"{path[:50]}...{path[-60:]}"
+        return TreeFileError(_one_line(f"{self.source}: {path}: {reason}"))
 
-    def build(self, node: object, path: str) -> Behaviour:
+    def build(self, node: object, path: str, depth: int = 0) -> Behaviour:
+        self.nodes += 1
+        if self.nodes > MAX_NODES:
+            raise self.error(path, f"more than {MAX_NODES} nodes (do YAML aliases repeat a subtree?)")
+        if depth > MAX_DEPTH:
+            raise self.error(path, f"nested deeper than {MAX_DEPTH} levels")
         if isinstance(node, str):
             node = {"type": node}
         if not isinstance(node, dict):
             raise self.error(path, f"a node must be a type name or a mapping, got {type(node).__name__}")
-        type_name = node.get("type")
-        if not isinstance(type_name, str):
+        if "type" not in node:
             raise self.error(path, "missing 'type'")
+        type_name = node["type"]
+        if not isinstance(type_name, str):
+            got = f"{type(type_name).__name__} {_show(type_name)}"
+            raise self.error(path, f"'type' must be a type name, got {got}")
         name = node.get("name")
         if name is not None and (not isinstance(name, str) or not name):
             raise self.error(path, "'name' must be a non-empty string")
         if type_name in COMPOSITES:
-            return self._composite(node, type_name, name, path)
+            return self._composite(node, type_name, name, path, depth)
         if type_name in DECORATORS:
-            return self._decorator(node, type_name, name, path)
+            return self._decorator(node, type_name, name, path, depth)
         if type_name in BEHAVIOURS:
-            self._check_keys(node, {"type", "name", "params"}, path)
+            self._check_keys(node, type_name, {"type", "name", "params"}, path)
             spec = BEHAVIOURS[type_name]
             params = self._params(node.get("params"), spec.params, path)
-            try:
-                return spec.factory(name=name, **params)
-            except ValueError as err:
-                raise self.error(path, str(err)) from None
-        raise self.error(path, f"unknown type {type_name!r}; known: {', '.join(known_types())}")
+            return self._construct(path, type_name, spec.factory, name=name, **params)
+        raise self.error(path, f"unknown type {_show(type_name)}; known: {', '.join(known_types())}")
 
-    def _check_keys(self, node: dict[str, Any], allowed: set[str], path: str) -> None:
-        unknown = sorted(set(node) - allowed)
+    def _construct(self, path: str, type_name: str, factory: Any, **kwargs: Any) -> Behaviour:
+        """Call a behaviour's factory; whatever it refuses becomes this node's error."""
+        try:
+            built = factory(**kwargs)
+        except ValueError as err:
+            raise self.error(path, str(err)) from None
+        except Exception as err:  # a factory's TypeError, AssertionError, ...: still the file's fault
+            raise self.error(path, f"{type_name}: cannot be built: {err.__class__.__name__}: {err}") from None
+        if not isinstance(built, Behaviour):
+            raise self.error(path, f"{type_name}: its factory made a {type(built).__name__}, not a behaviour")
+        return built
+
+    def _check_keys(self, node: dict[Any, Any], type_name: str, allowed: set[str], path: str) -> None:
+        unknown = sorted((k for k in node if k not in allowed), key=str)
         if unknown:
             raise self.error(
-                path, f"unknown key {unknown[0]!r} for {node['type']} (allowed: {', '.join(sorted(allowed))})"
+                path,
+                f"unknown key {_show(unknown[0])} for {type_name} (allowed: {', '.join(sorted(allowed))})",
             )
 
     def _params(self, raw: object, declared: Mapping[str, Param], path: str) -> dict[str, Any]:
@@ -177,67 +124,97 @@ class _Builder:
             raise self.error(f"{path}.params", f"must be a mapping, got {type(raw).__name__}")
         params: dict[str, Any] = {}
         for key, value in raw.items():
-            if key not in declared:
+            if not isinstance(key, str) or key not in declared:
                 known = ", ".join(sorted(declared)) or "none"
-                raise self.error(f"{path}.params", f"unknown param {key!r} (known: {known})")
+                raise self.error(f"{path}.params", f"unknown param {_show(key)} (known: {known})")
+            if isinstance(value, float) and not math.isfinite(value):
+                raise self.error(f"{path}.params.{key}", f"must be a finite number, got {value}")
             problem = declared[key].check(value)
             if problem is not None:
                 raise self.error(f"{path}.params.{key}", problem)
-            params[key] = float(value) if declared[key].kind is float else value
+            if declared[key].kind is float:
+                try:
+                    value = float(value)
+                except OverflowError:
+                    raise self.error(f"{path}.params.{key}", f"{_show(value)} is too large") from None
+            params[key] = value
         for key, spec in declared.items():
             if spec.required and key not in params:
                 raise self.error(f"{path}.params", f"missing required param {key!r}")
         return params
 
-    def _composite(self, node: dict[str, Any], type_name: str, name: str | None, path: str) -> Behaviour:
-        self._check_keys(node, {"type", "name", "memory", "children"}, path)
+    def _composite(
+        self, node: dict[Any, Any], type_name: str, name: str | None, path: str, depth: int
+    ) -> Behaviour:
+        self._check_keys(node, type_name, {"type", "name", "memory", "children"}, path)
         memory = node.get("memory", DEFAULT_MEMORY)
         if not isinstance(memory, bool):
-            raise self.error(f"{path}.memory", f"expected true or false, got {memory!r}")
+            raise self.error(f"{path}.memory", f"expected true or false, got {_show(memory)}")
         children = node.get("children")
         if not isinstance(children, list) or not children:
             raise self.error(f"{path}.children", f"{type_name} needs a non-empty list of children")
-        built = [self.build(child, f"{path}.children[{i}]") for i, child in enumerate(children)]
-        return COMPOSITES[type_name](name=name or type_name, memory=memory, children=built)
+        built = [self.build(child, f"{path}.children[{i}]", depth + 1) for i, child in enumerate(children)]
+        return self._construct(
+            path, type_name, COMPOSITES[type_name], name=name or type_name, memory=memory, children=built
+        )
 
-    def _decorator(self, node: dict[str, Any], type_name: str, name: str | None, path: str) -> Behaviour:
-        self._check_keys(node, {"type", "name", "params", "child"}, path)
+    def _decorator(
+        self, node: dict[Any, Any], type_name: str, name: str | None, path: str, depth: int
+    ) -> Behaviour:
+        self._check_keys(node, type_name, {"type", "name", "params", "child"}, path)
         factory, declared = DECORATORS[type_name]
         params = self._params(node.get("params"), declared, path)
         if "child" not in node:
             raise self.error(path, f"{type_name} needs a 'child'")
-        child = self.build(node["child"], f"{path}.child")
-        return factory(name=name or type_name, child=child, **params)
+        child = self.build(node["child"], f"{path}.child", depth + 1)
+        return self._construct(path, type_name, factory, name=name or type_name, child=child, **params)
 
 
 def tree_from_dict(data: object, source: str = "<dict>") -> Behaviour:
-    """The root of the tree described by ``data`` (the parsed YAML)."""
+    """The root of the tree described by ``data`` (the parsed YAML); any problem is a TreeFileError."""
+    source = _one_line(source)
     builder = _Builder(source)
     if not isinstance(data, dict):
         raise TreeFileError(f"{source}: the top level must be a mapping with a 'root'")
-    unknown = sorted(set(data) - {"name", "description", "root"})
+    unknown = sorted((k for k in data if k not in {"name", "description", "root"}), key=str)
     if unknown:
         raise TreeFileError(
-            f"{source}: unknown top-level key {unknown[0]!r} (allowed: description, name, root)"
+            f"{source}: unknown top-level key {_show(unknown[0])} (allowed: description, name, root)"
         )
     if "root" not in data:
         raise TreeFileError(f"{source}: missing 'root'")
-    return builder.build(data["root"], "root")
+    for key in ("name", "description"):
+        if key in data and not isinstance(data[key], str):
+            raise TreeFileError(f"{source}: '{key}' must be a string, got {type(data[key]).__name__}")
+    try:
+        return builder.build(data["root"], "root")
+    except RecursionError:  # MAX_DEPTH keeps the builder itself shallow; this is a last guard
+        raise TreeFileError(f"{source}: root: nested too deeply") from None
 
 
 def load_tree(path: str | Path) -> Behaviour:
     p = Path(path)
     try:
-        text = p.read_text()
+        text = p.read_text(encoding="utf-8")
     except FileNotFoundError:
         raise TreeFileError(f"{p}: no such tree file") from None
+    except IsADirectoryError:
+        raise TreeFileError(f"{p}: is a directory, not a tree file") from None
+    except UnicodeDecodeError:
+        raise TreeFileError(f"{p}: not a text file (not UTF-8)") from None
+    except OSError as err:
+        raise TreeFileError(f"{p}: cannot read: {err.strerror or err}") from None
     try:
         data = yaml.safe_load(text)
-    except yaml.YAMLError as err:
-        mark = getattr(err, "problem_mark", None)
+    except yaml.MarkedYAMLError as err:
+        mark = err.problem_mark or err.context_mark
         where = f" at line {mark.line + 1}, column {mark.column + 1}" if mark is not None else ""
-        problem = getattr(err, "problem", None) or err.__class__.__name__
-        raise TreeFileError(f"{p}: not valid YAML{where}: {problem}") from None
+        problem = err.problem or err.context or err.__class__.__name__
+        raise TreeFileError(_one_line(f"{p}: not valid YAML{where}: {problem}")) from None
+    except yaml.YAMLError as err:  # e.g. a ReaderError: a character YAML does not allow
+        raise TreeFileError(_one_line(f"{p}: not valid YAML: {err}")) from None
+    except RecursionError:
+        raise TreeFileError(f"{p}: not valid YAML: nested too deeply") from None
     return tree_from_dict(data, source=str(p))
 
 

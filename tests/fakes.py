@@ -19,7 +19,7 @@ import numpy as np
 
 from executive.config import RunConfig
 from executive.context import ExecutiveContext
-from executive.drivers.protocol import DriverError, MotionState, MotionStatus
+from executive.drivers.protocol import DriverError, MotionState, MotionStatus, RobotState
 from executive.geometry import Matrix4
 from executive.motion.generator import MotionGenerator
 from executive.motion.kinematics import UR5Kinematics
@@ -61,6 +61,9 @@ class ScriptedDriver:
     cancel_count: int = 0
     cancelled_while_running: int = 0
     holding: bool = False
+    state: RobotState = RobotState.READY
+    recover_results: deque[RobotState] = field(default_factory=deque)  # one per recover(); default: state
+    recover_calls: int = 0
     _state: MotionState = MotionState.IDLE
     _script: MotionScript = field(default_factory=MotionScript)
     _advances: int = 0
@@ -116,6 +119,8 @@ class ScriptedDriver:
         return self.kinematics.fk(self.q_rad)
 
     def _begin(self, kind: str, trajectory: JointTrajectory | None) -> None:
+        if self.state is not RobotState.READY:
+            raise DriverError(f"robot {self.state.value}: {kind} refused")
         if self._state is MotionState.RUNNING:
             raise DriverError(f"busy: {self.started[-1].kind} still running")
         script = self.scripts.popleft() if self.scripts else self.default_script
@@ -155,6 +160,23 @@ class ScriptedDriver:
 
     def gripper_holding(self) -> bool:
         return self.holding
+
+    def robot_state(self) -> RobotState:
+        return self.state
+
+    def recover(self) -> RobotState:
+        self.recover_calls += 1
+        if self.recover_results:
+            self.state = self.recover_results.popleft()
+        return self.state
+
+    def stop_robot(self, state: RobotState = RobotState.PROTECTIVE_STOP) -> None:
+        """What a controller does on a protective stop or a lost link: the running motion fails, held."""
+        self.state = state
+        if self._state is MotionState.RUNNING:
+            self._state = MotionState.FAILED
+            self._error = f"{state.value}: injected"
+            self._finished_s = self.t_s
 
 
 class ScriptedPerception:

@@ -346,9 +346,16 @@ def test_infeasible_keyframes_fail_before_any_motion() -> None:
 
 def test_infeasible_home_and_lift_fail_before_any_motion() -> None:
     outside = RunConfig(robot=RobotConfig(home_joints_rad=(0.0, -1.9, 4.0, -1.571, -1.571, 0.0)))
-    _assert_fails_before_moving(*_setup(Home(), config=outside)[:2], "outside the joint limits")
+    behaviour, driver, _ = _setup(Home(), home_joints(CONFIG), config=outside)
+    _assert_fails_before_moving(behaviour, driver, "outside the joint limits")
     behaviour, driver, _ = _setup(LiftClear(), q_start=STRETCHED_Q)
     _assert_fails_before_moving(behaviour, driver, "unreachable")
+
+
+def test_home_sends_nothing_when_already_home() -> None:
+    behaviour, driver, _ = _setup(Home())
+    assert run(behaviour, driver) == [Status.SUCCESS]
+    assert driver.started == [] and behaviour.feedback_message == "already home"
 
 
 def test_push_phases_need_a_push_plan() -> None:
@@ -412,12 +419,15 @@ def test_lift_clear_does_nothing_when_already_clear() -> None:
     assert behaviour.feedback_message.startswith("already clear: tool 0.4")
 
 
-def test_lift_clear_goes_straight_up_by_the_retract_lift() -> None:
-    case = lift_case()
+def test_lift_clear_goes_straight_up_until_the_fingers_clear_the_objects() -> None:
+    case = lift_case()  # at the push start, tool0 at push height
     before = case.driver.tool_pose()
     run(case.behaviour, case.driver)
     after = case.driver.tool_pose()
-    lift_m = CONFIG.robot.retract_lift_m
+    robot, objects = CONFIG.robot, CONFIG.object_spec
+    clear_m = robot.gripper.tcp_offset_m + objects.height_m + 0.02  # the finger pads 2 cm above the tops
+    lift_m = clear_m - robot.push_height_m
+    assert lift_m > robot.retract_lift_m
     np.testing.assert_allclose(after[:3, 3] - before[:3, 3], [0.0, 0.0, lift_m], atol=1e-4)
     np.testing.assert_allclose(after[:3, :3], before[:3, :3], atol=1e-4)
 
@@ -446,7 +456,8 @@ def test_perceive_writes_objects_and_world_and_logs() -> None:
     assert perceive.feedback_message == f"2 objects, 2 misplaced, h = {WORLD.heuristic():.3f} m"
     assert tick(perceive) is Status.FAILURE
     assert perceive.feedback_message == "perception failed: no table"
-    assert not reader.exists(WORLD_KEY) and not reader.exists(OBJECTS_KEY)
+    # nothing may plan on a failed view; the last objects stay known (to tell a missing one later)
+    assert not reader.exists(WORLD_KEY) and reader.get(OBJECTS_KEY) == OBJECTS
     assert context.log.failures == [(4.0, "Perceive", "perception failed: no table")]
 
 

@@ -22,24 +22,24 @@ def test_defaults_follow_the_reference_setup() -> None:
 @pytest.mark.parametrize(
     ("data", "message"),
     [
-        ({"robot": {"push_speed_mps": -1}}, "robot.push_speed_mps: Input should be greater than 0"),
-        ({"timing": {"perception_charge_s": -0.1}},
-         "timing.perception_charge_s: Input should be greater than or equal to 0"),
-        ({"robot": {"pushspeed": 1}}, "robot.pushspeed: unknown key"),
-        ({"method": "teleport"}, "method: Input should be 'push-pick' or 'pick'"),
-        ({"scenario": {"n_objects": 0}}, "scenario.n_objects: Input should be greater than or equal to 1"),
+        ({"robot": {"push_speed_mps": -1}}, "robot.push_speed_mps: must be > 0, got -1"),
+        ({"timing": {"perception_charge_s": -0.1}}, "timing.perception_charge_s: must be >= 0, got -0.1"),
+        ({"robot": {"pushspeed": 1}}, "robot.pushspeed: unknown key (did you mean 'push_speed_mps'?)"),
+        ({"method": "teleport"}, "method: must be 'push-pick' or 'pick', got 'teleport'"),
+        ({"scenario": {"n_objects": 0}}, "scenario.n_objects: must be 1 to 20, got 0"),
         ({"scenario": {"object_area": {"centre_xy_m": [0, 0], "size_xy_m": [0.1, -1]}}},
-         "scenario.object_area.size_xy_m: Value error, both sides must be > 0"),
+         "scenario.object_area.size_xy_m: both sides must be > 0"),
         ({"scenario": {"goals": [{"colour": "red", "xy_m": [0.4, 0.3]}]}},
-         "scenario: Value error, goals: need exactly one red and one blue goal"),
+         "scenario.goals: need exactly one red and one blue goal, got red"),
         ({"robot": {"limits": {"joint_velocity_radps": 4.0}}},
-         "robot.limits.joint_velocity_radps: Input should be less than or equal to 3.14"),
+         "robot.limits.joint_velocity_radps: must be > 0 and <= 3.14159, got 4"),
+        ({"camera": {"near_m": 2.0, "far_m": 1.0}}, "camera.far_m: 1.0 m must be beyond camera.near_m 2.0 m"),
     ],
 )
 def test_invalid_values_name_the_field(data: dict[str, object], message: str) -> None:
     with pytest.raises(ConfigError) as err:
         config_from_dict(data)
-    assert str(err.value).startswith(message)
+    assert str(err.value) == message
 
 
 def test_a_carry_lift_lower_than_the_objects_is_rejected() -> None:
@@ -61,9 +61,20 @@ def test_bad_files(tmp_path: Path) -> None:
         load_config(tmp_path / "missing.yaml")
     bad = tmp_path / "bad.yaml"
     bad.write_text("seed: [1,\n")
-    with pytest.raises(ConfigError, match="not valid YAML"):
+    with pytest.raises(ConfigError, match=r"bad.yaml: not valid YAML at line 2, column 1: "):
         load_config(bad)
     listed = tmp_path / "list.yaml"
     listed.write_text("- 1\n- 2\n")
     with pytest.raises(ConfigError, match="top level must be a mapping"):
         load_config(listed)
+
+
+def test_json_config_files(tmp_path: Path) -> None:
+    path = tmp_path / "run.json"
+    path.write_text('{"seed": 3, "scenario": {"n_objects": 7}}')
+    config = load_config(path, {"method": "pick"})
+    assert (config.seed, config.scenario.n_objects, config.method) == (3, 7, "pick")
+    path.write_text('{"seed": 3,\n "scenario": }')
+    with pytest.raises(ConfigError) as err:
+        load_config(path)
+    assert str(err.value) == f"{path}: not valid JSON at line 2, column 14: Expecting value"

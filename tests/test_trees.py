@@ -2,109 +2,37 @@
 
 from __future__ import annotations
 
-from collections.abc import Iterator, Sequence
 from pathlib import Path
 
 import py_trees
 import pytest
 from fakes import (
-    BLUE_GOAL,
     GOALS,
-    RED_GOAL,
     MotionScript,
-    ScriptedDriver,
-    ScriptedPerception,
-    ScriptedPlanner,
-    keyframe_builder,
     make_context,
     make_driver,
-    plan_of,
 )
-from py_trees.behaviour import Behaviour
 from py_trees.common import Access, Status
+from tree_episode import (  # noqa: F401  (fresh_blackboard: an autouse fixture)
+    AFTER_PUSH,
+    CONFIG,
+    DT_S,
+    PICK_KINDS,
+    SORTED,
+    START,
+    TREES,
+    Episode,
+    fresh_blackboard,
+    pick_plan,
+    push_plan,
+    tick,
+)
 
 from executive.behaviours import WORLD_KEY, Home, Plan, StepBudgetLeft
 from executive.config import RunConfig
-from executive.context import ExecutiveContext
 from executive.perception.protocol import PerceptionError
-from executive.planning.actions import Plan as PlanData
-from executive.planning.actions import Planner
 from executive.trees import TreeFileError, known_types, load_tree, render_text, setup_tree, tree_from_dict
-from executive.world import Colour, ObjectState, WorldState
-
-TREES = Path(__file__).resolve().parents[1] / "trees"
-DT_S = 0.05
-CONFIG = RunConfig()
-
-START = (ObjectState(0, Colour.RED, (0.45, -0.15)), ObjectState(1, Colour.BLUE, (0.50, -0.05)))
-AFTER_PUSH = (START[0].moved_to(RED_GOAL.p_table_centre), START[1])
-SORTED = (AFTER_PUSH[0], START[1].moved_to(BLUE_GOAL.p_table_centre))
-PICK_KINDS = ["gripper open", "to pregrasp", "linear down", "gripper close", "linear up", "to preplace",
-              "linear down to place", "gripper open", "linear up from place"]
-
-
-def push_plan() -> PlanData:
-    action = keyframe_builder(CONFIG).push(0, (0.45, -0.20), (0.45, 0.10))
-    return plan_of(action, WorldState(AFTER_PUSH, GOALS), planner="greedy")
-
-
-def pick_plan(object_id: int = 1, start: tuple[float, float] = (0.50, -0.05)) -> PlanData:
-    action = keyframe_builder(CONFIG).pick_place(object_id, start, BLUE_GOAL.p_table_centre)
-    return plan_of(action, WorldState(SORTED, GOALS), planner="pick-only")
-
-
-@pytest.fixture(autouse=True)
-def fresh_blackboard() -> Iterator[None]:
-    py_trees.blackboard.Blackboard.clear()
-    yield
-    py_trees.blackboard.Blackboard.clear()
-
-
-def tick(root: Behaviour) -> Status:
-    root.tick_once()
-    return root.status
-
-
-class Episode:
-    """A shipped tree bound to the fakes, ticked like the episode runner: tick, then advance the driver."""
-
-    def __init__(self, tree_file: str, observations: Sequence[tuple[ObjectState, ...] | PerceptionError],
-                 plans: list[PlanData],
-                 planner: str, config: RunConfig = CONFIG, *scripts: MotionScript) -> None:
-        self.root = load_tree(TREES / tree_file)
-        self.driver: ScriptedDriver = make_driver(config, *scripts)
-        self.perception = ScriptedPerception(observations)
-        self.planner = ScriptedPlanner(plans, name=planner)
-        planners: dict[str, Planner] = {planner: self.planner}
-        self.context: ExecutiveContext = make_context(config, self.driver, self.perception, planners)
-        setup_tree(self.root, self.context)
-        self.ticks = 0
-
-    def node(self, name: str, parent: str | None = None) -> Behaviour:
-        found = [
-            n for n in self.root.iterate()
-            if n.name == name and (parent is None or (n.parent is not None and n.parent.name == parent))
-        ]
-        assert len(found) == 1, f"{len(found)} nodes named {name!r} under {parent!r}"
-        return found[0]
-
-    def status(self, name: str, parent: str | None = None) -> Status:
-        return self.node(name, parent).status
-
-    def tick(self, n: int = 1) -> Status:
-        for _ in range(n):
-            self.root.tick_once()
-            self.ticks += 1
-            if self.root.status is not Status.RUNNING:
-                break
-            self.driver.advance(DT_S)
-        return self.root.status
-
-    def run(self, max_ticks: int = 200) -> Status:
-        for _ in range(max_ticks):
-            if self.tick() is not Status.RUNNING:
-                return self.root.status
-        raise AssertionError(f"still RUNNING after {max_ticks} ticks")
+from executive.world import WorldState
 
 
 def test_push_pick_tree_runs_a_push_then_a_pick_to_sorted() -> None:
@@ -123,8 +51,8 @@ def test_push_pick_tree_runs_a_push_then_a_pick_to_sorted() -> None:
     ep.tick(2)  # push and retract done: home starts
     assert ep.status("Push Action") is Status.SUCCESS
     assert ep.status("Execute Or Recover") is Status.SUCCESS
-    assert (ep.status("Pick Action"), ep.status("Recover")) == (Status.INVALID, Status.INVALID)
-    assert ep.status("Home") is Status.RUNNING
+    assert (ep.status("Pick Action"), ep.status("Lift And Replan")) == (Status.INVALID, Status.INVALID)
+    assert ep.status("Home", parent="Act") is Status.RUNNING
     assert ep.tick() is Status.RUNNING  # tick 6: home reached, one sort step done, loop
     assert ep.status("Sort Step") is Status.SUCCESS
     assert ep.status("Keep Sorting") is Status.RUNNING
@@ -137,7 +65,7 @@ def test_push_pick_tree_runs_a_push_then_a_pick_to_sorted() -> None:
     assert ep.status("Is Pick?") is Status.SUCCESS
     assert ep.status("Pick And Place") is Status.RUNNING
     ep.tick(len(PICK_KINDS))  # every pick step, then home starts
-    assert ep.status("Pick And Place") is Status.SUCCESS and ep.status("Home") is Status.RUNNING
+    assert ep.status("Pick And Place") is Status.SUCCESS and ep.status("Home", parent="Act") is Status.RUNNING
     assert ep.tick(2) is Status.RUNNING  # home; then the third perception finds everything sorted
     assert ep.perception.calls == 3
     assert ep.status("All Sorted?", parent="Done Or Act") is Status.SUCCESS
@@ -178,7 +106,7 @@ def test_failed_action_is_logged_and_recovered_then_the_loop_continues() -> None
     assert ep.tick() is Status.RUNNING
     assert ep.status("Approach") is Status.FAILURE
     assert (ep.status("Push Action"), ep.status("Pick Action")) == (Status.FAILURE, Status.FAILURE)
-    assert ep.status("Lift Clear") is Status.RUNNING
+    assert ep.status("Lift Clear", parent="Lift And Replan") is Status.RUNNING
     assert ep.driver.started_kinds[-1] == "lift"
     reason = "step 2/2: descend failed: protective stop"
     [(t_s, node, message)] = ep.context.log.failures
@@ -199,8 +127,8 @@ def test_failed_action_is_excluded_from_planning_until_an_action_succeeds() -> N
     ep = Episode("push_pick.yaml", [START, START, blue_sorted, SORTED], plans, "greedy", CONFIG,
                  MotionScript(), fail_descend)
     ep.tick(3)  # approach done, the descent fails, Recover starts
-    assert ep.status("Mark Action Failed") is Status.SUCCESS
-    message = ep.node("Mark Action Failed").feedback_message
+    assert ep.status("Mark Action Failed", parent="Lift And Replan") is Status.SUCCESS
+    message = ep.node("Mark Action Failed", parent="Lift And Replan").feedback_message
     assert message == "excluded push of object 0 until an action succeeds"
     assert ep.run() is Status.SUCCESS
     # The failed push is withheld from the next plan; the pick's success clears the exclusion.
@@ -226,27 +154,27 @@ def test_pick_tree_sorts_with_picks_only() -> None:
 
 
 @pytest.mark.parametrize("tree_file", ["pick.yaml", "push_pick.yaml"])
-def test_a_failed_perception_is_retried_on_the_next_tick(tree_file: str) -> None:
+def test_a_failed_perception_is_retried_with_new_frames(tree_file: str) -> None:
     lost = PerceptionError("depth image has 0 valid readings")
     planner = "pick-only" if tree_file == "pick.yaml" else "greedy"
     ep = Episode(tree_file, [lost, lost, START, SORTED], [pick_plan(0, START[0].p_table_object)], planner)
-    for attempt in (1, 2):
-        assert ep.tick() is Status.RUNNING
-        assert ep.status("Perceive") is Status.FAILURE
-        assert ep.status("Perceive Retry") is Status.RUNNING
-        assert ep.status("Plan") is Status.INVALID and ep.driver.started_kinds == []
-        assert ep.perception.calls == attempt
-    assert ep.tick() is Status.RUNNING  # third attempt sees the table: plan and start the pick
-    assert (ep.status("Perceive"), ep.status("Perceive Retry")) == (Status.SUCCESS, Status.SUCCESS)
+    assert ep.tick() is Status.RUNNING  # the first frame fails, the retry branch's first frame too
+    assert ep.status("Perceive") is Status.FAILURE and ep.status("Perceive Again") is Status.FAILURE
+    assert ep.status("Perceive Retry") is Status.RUNNING
+    assert ep.status("Plan") is Status.INVALID and ep.driver.started_kinds == []
+    assert ep.perception.calls == 2
+    assert ep.tick() is Status.RUNNING  # the third frame sees the table: plan and start the pick
+    assert (ep.status("Perceive Again"), ep.status("Perceive Retry")) == (Status.SUCCESS, Status.SUCCESS)
     assert ep.driver.started_kinds != []
     assert ep.run() is Status.SUCCESS
     assert [reason for _, _, reason in ep.context.log.failures] == [f"perception failed: {lost}"] * 2
+    assert [r.branch for r in ep.context.log.recoveries] == ["perception-retry"]
 
 
 def test_three_failed_perceptions_in_a_row_end_the_episode() -> None:
     lost = PerceptionError("no table in view: 12 points within the table's bounds")
     ep = Episode("push_pick.yaml", [lost], [], "greedy")
-    assert ep.tick(2) is Status.RUNNING
+    assert ep.tick() is Status.RUNNING
     assert ep.tick() is Status.FAILURE
     assert ep.status("Perceive Retry") is Status.FAILURE and ep.status("Sort") is Status.FAILURE
     assert ep.perception.calls == 3 and ep.driver.started_kinds == []
@@ -282,17 +210,20 @@ def test_a_higher_priority_branch_preempts_and_cancels_the_motion() -> None:
 def test_shipped_trees_load_and_render_without_a_robot(tree_file: str, planner: str) -> None:
     root = load_tree(TREES / tree_file)
     text = render_text(root)
-    for name in ("Sort", "Keep Sorting", "Sort Step", "Step Budget Left?", "Perceive", "Done Or Act", "Act",
-                 "Plan", "Execute Or Recover", "Is Pick?", "Pick And Place", "Recover", "Lift Clear", "Home"):
+    for name in ("No Stop Requested?", "Time Budget Left?", "Robot Ready?", "Wait For Robot", "Sort",
+                 "Keep Sorting", "Sort Step", "Step Budget Left?", "Perceive", "Done Or Act", "Act", "Plan",
+                 "Execute Or Recover", "Is Pick?", "Pick And Place", "Recovery: regrasp",
+                 "Recovery: next-best-action", "Recovery: replan", "Lift And Replan", "Lift Clear", "Home"):
         assert name in text
-    assert text.index("Perceive") < text.index("Plan") < text.index("Lift Clear") < text.rindex("Home")
+    assert text.index("Robot Ready?") < text.index("Perceive") < text.index("--> Plan") < text.rindex("Home")
     plans = [n for n in root.iterate() if isinstance(n, Plan)]
-    assert [p.planner_name for p in plans] == [planner]
+    assert {p.planner_name for p in plans} == {planner}
     composites = (py_trees.composites.Sequence, py_trees.composites.Selector)
     memory = {n.name: n.memory for n in root.iterate() if isinstance(n, composites)}
-    assert memory.pop("Sort") is False  # the root re-checks "All Sorted?" every tick
+    # the guards and the root's "All Sorted?" are re-checked every tick; everything below has memory
+    assert [memory.pop(n) for n in ("Executive", "Robot Ready Or Wait", "Sort")] == [False] * 3
     assert all(memory.values())
-    assert isinstance(root.children[1], py_trees.decorators.SuccessIsRunning)
+    assert isinstance(root.children[4].children[1], py_trees.decorators.SuccessIsRunning)
     with pytest.raises(RuntimeError, match="before setup"):
         next(n for n in root.iterate() if isinstance(n, Home)).tick_once()
 
@@ -371,6 +302,11 @@ def test_bad_params(node: dict[str, object], expected: str) -> None:
         ({"name": "Nameless"}, "t.yaml: root: missing 'type'"),
         ({"type": "Home", "name": ""}, "t.yaml: root: 'name' must be a non-empty string"),
         (42, "t.yaml: root: a node must be a type name or a mapping, got int"),
+        ({"type": 5}, "t.yaml: root: 'type' must be a type name, got int 5"),
+        ({"type": "Home", 1: 2, "x": 3},
+         "t.yaml: root: unknown key 1 for Home (allowed: name, params, type)"),
+        ({"type": "Sequence", "children": [["Home"]]},
+         "t.yaml: root.children[0]: a node must be a type name or a mapping, got list"),
     ],
 )
 def test_bad_structure(node: object, expected: str) -> None:

@@ -156,11 +156,13 @@ def test_the_push_behaviour_fails_with_the_typed_error_on_a_protective_stop(rig:
     assert rig.driver.motion_status().state is MotionState.FAILED
 
 
-def test_the_tree_records_a_protective_stop_and_stops_sending(rig: FakeUR5Rig) -> None:
-    """The whole push_pick tree on the UR5 driver: a protective stop mid-push fails the push, the
-    recovery's lift is refused by the stopped controller, and the episode ends with nothing more sent."""
+def test_the_tree_waits_out_a_protective_stop_sending_nothing_then_resumes(rig: FakeUR5Rig) -> None:
+    """The whole push_pick tree on the UR5 driver: a protective stop mid-push fails the push, the tree
+    holds (nothing sent) until the operator has unlocked the stop, then recover() restarts the script and
+    the tree carries on (its next motion streams again)."""
     from fakes import ScriptedPerception, ScriptedPlanner
 
+    from executive.drivers.protocol import RobotState
     from executive.episode import default_tree_path
     from executive.trees import load_tree, setup_tree
 
@@ -176,25 +178,35 @@ def test_the_tree_records_a_protective_stop_and_stops_sending(rig: FakeUR5Rig) -
     context = make_context(CONFIG, rig.driver, ScriptedPerception([objects]),  # type: ignore[arg-type]
                            {"greedy": ScriptedPlanner([plan], name="greedy")})
     setup_tree(root, context)
-    stopped = False
+    t_stop: float | None = None
+    push_error: str | None = None
+    unlock_after_s = 6.0
     for _ in range(600):
         root.tick_once()
-        if root.status is not Status.RUNNING:
-            break
-        push_running = any(n.name == "Push" and n.status is Status.RUNNING for n in root.iterate())
-        if push_running and not stopped:
-            rig.controller.protective_stop_at(rig.controller.t_s + 0.4)
-            stopped = True
+        assert root.status is Status.RUNNING
+        pushing = any(n.name == "Push" and n.status is Status.RUNNING for n in root.iterate())
+        if t_stop is None and pushing:
             t_stop = rig.controller.t_s + 0.4
+            rig.controller.protective_stop_at(t_stop, operator_unlock_after_s=unlock_after_s)
+        if t_stop is not None and rig.controller.t_s > t_stop + unlock_after_s + 2.0:
+            break
         rig.driver.advance(CONFIG.tick_period_s)
-    assert stopped and root.status is Status.FAILURE
-    nodes = {n.name: n for n in root.iterate()}
-    assert nodes["Push"].status is Status.FAILURE and "protective stop" in nodes["Push"].feedback_message
-    assert nodes["Lift Clear"].status is Status.FAILURE
-    assert "protective stop" in nodes["Lift Clear"].feedback_message
+        if t_stop is not None and push_error is None and rig.controller.t_s > t_stop:
+            status = rig.driver.motion_status()
+            assert (status.kind, status.state) == ("push", MotionState.FAILED)
+            push_error = status.error
+    assert t_stop is not None and push_error is not None
+    assert push_error.startswith("protective stop: ur5: push stopped after")
     reasons = [reason for _, _, reason in context.log.failures]
-    assert any("protective stop" in r for r in reasons)
-    assert len([t for t, _ in _servo_targets(rig, t_stop)]) <= 1
+    assert "robot protective-stop: holding" in reasons
+    assert rig.driver.robot_state() is RobotState.READY
+    unlocked_s = t_stop + unlock_after_s
+    held = [t for t, _ in _servo_targets(rig, t_stop) if t < unlocked_s]
+    assert len(held) <= 1  # nothing streamed while stopped
+    reuploads = [c.t_s for c in rig.controller.commands if c.method == "reuploadScript"]
+    retry_s = CONFIG.recovery.recover_retry_period_s
+    assert reuploads and unlocked_s <= reuploads[0] <= unlocked_s + retry_s + 0.1
+    assert _servo_targets(rig, reuploads[0])  # resumed: the tree's next motion streams
 
 
 def test_a_motion_outside_the_envelope_sends_nothing(rig: FakeUR5Rig) -> None:
@@ -361,3 +373,185 @@ def test_the_recover_command_unlocks_a_protective_stop_once_the_operator_confirm
     assert not controller.receive.isProtectiveStopped()
     assert main(["recover", "--host", "10.0.0.7"]) == 0  # nothing to do now
     assert "no protective stop" in capsys.readouterr().out
+
+
+# -- robot state and recovery ---------------------------------------------------------------------------
+
+
+def _move(rig: FakeUR5Rig) -> JointTrajectory:
+    q = rig.driver.joint_positions()
+    return MOTION.joint_move(q, q + np.array([0.3, 0.15, -0.2, 0.25, 0.3, 0.6]))
+
+
+def _assert_refused_while_stopped(rig: FakeUR5Rig, words: str) -> None:
+    d = rig.driver
+    status = d.motion_status()
+    q = d.joint_positions()
+    with pytest.raises(DriverError, match=words):
+        d.start_trajectory(MOTION.joint_move(q, q + np.array([0.1, 0, 0, 0, 0, 0])), "retract")
+    with pytest.raises(DriverError, match=words):
+        d.start_gripper(False)
+    d.cancel()  # a no-op
+    assert d.motion_status() == status
+
+
+def test_a_protective_stop_holds_until_the_operator_unlocks_then_recover_restarts_the_script(
+    rig: FakeUR5Rig,
+) -> None:
+    from executive.drivers.protocol import RobotState
+
+    d = rig.driver
+    assert d.robot_state() is RobotState.READY and d.recover() is RobotState.READY
+    move = _move(rig)
+    d.start_trajectory(move, "home")
+    d.advance(0.5)
+    rig.controller.protective_stop()
+    assert d.robot_state() is RobotState.PROTECTIVE_STOP
+    status = d.motion_status()
+    assert status.state is MotionState.FAILED and str(status.error).startswith("protective stop: ur5: home")
+    _assert_refused_while_stopped(rig, "protective stop")
+    d.advance(1.0)  # the controller brakes to rest (a category 2 stop), then holds
+    q_held = d.joint_positions()
+    d.advance(5.0)
+    np.testing.assert_allclose(d.joint_positions(), q_held, atol=1e-9)
+    assert d.recover() is RobotState.PROTECTIVE_STOP  # not unlocked: nothing is sent
+    assert "reuploadScript" not in [c.method for c in rig.controller.commands]
+    rig.controller.dashboard.unlockProtectiveStop()  # the operator, on the pendant
+    assert d.robot_state() is RobotState.PROTECTIVE_STOP  # unlocked, the script still stopped
+    assert d.recover() is RobotState.READY
+    assert [c.method for c in rig.controller.commands].count("reuploadScript") == 1
+    assert _run(rig, MOTION.joint_move(d.joint_positions(), move.q_start), "home") is MotionState.SUCCEEDED
+
+
+def test_a_lost_link_keeps_the_clock_running_and_recover_reconnects_once_the_network_is_back(
+    rig: FakeUR5Rig,
+) -> None:
+    from executive.drivers.protocol import RobotState
+
+    d = rig.driver
+    move = _move(rig)
+    d.start_trajectory(move, "home")
+    d.advance(0.5)
+    rig.controller.lose_connection()
+    t_lost = d.now_s()
+    assert d.robot_state() is RobotState.DISCONNECTED
+    status = d.motion_status()
+    assert status.state is MotionState.FAILED and str(status.error).startswith("connection lost: ur5: home")
+    _assert_refused_while_stopped(rig, "connection lost")
+    d.advance(2.0)
+    assert d.now_s() == pytest.approx(t_lost + 2.0, abs=0.01)  # robot time goes on without a link
+    assert d.recover() is RobotState.DISCONNECTED  # the controller does not answer: no exception
+    rig.controller.restore_connection()
+    d.advance(1.0)
+    assert d.robot_state() is RobotState.DISCONNECTED  # back, but not until reconnected
+    assert d.recover() is RobotState.READY
+    assert d.now_s() == pytest.approx(t_lost + 3.0, abs=0.01)
+    assert d.now_s() == pytest.approx(rig.controller.t_s, abs=0.01)
+    assert _run(rig, MOTION.joint_move(d.joint_positions(), move.q_start), "home") is MotionState.SUCCEEDED
+
+
+def test_an_emergency_stop_is_never_recovered_by_software(rig: FakeUR5Rig) -> None:
+    from executive.drivers.protocol import RobotState
+
+    rig.driver.start_trajectory(_move(rig), "home")
+    rig.driver.advance(0.3)
+    rig.controller.emergency_stop()
+    assert rig.driver.robot_state() is RobotState.EMERGENCY_STOP
+    assert str(rig.driver.motion_status().error).startswith("emergency stop: ur5: home")
+    _assert_refused_while_stopped(rig, "emergency stop")
+    rig.controller.release_emergency_stop()  # released, the arm still powered off: the operator's turn
+    for _ in range(3):
+        assert rig.driver.recover() is RobotState.EMERGENCY_STOP
+        rig.driver.advance(1.0)
+    assert "reuploadScript" not in [c.method for c in rig.controller.commands]
+
+
+@pytest.mark.parametrize("kind", ["protective-stop", "connection-loss"])
+def test_the_rig_injects_a_motion_fault_part_way_and_it_clears_for_recover(kind: str) -> None:
+    from executive.drivers.protocol import RobotState
+    from executive.drivers.ur_fake import UNLOCK_DELAY_S
+    from executive.faults import FaultInjector, FaultSpec
+
+    faults = FaultInjector.from_specs([FaultSpec(kind, 1.0)], seed=4)  # type: ignore[arg-type]
+    rig = fake_ur5(CONFIG, faults=faults)
+    rig.driver.connect()
+    try:
+        d = rig.driver
+        move = _move(rig)
+        assert _run(rig, move, "approach") is MotionState.FAILED
+        status = d.motion_status()
+        words = "protective stop" if kind == "protective-stop" else "connection lost"
+        assert str(status.error).startswith(f"{words}: ur5: approach")
+        assert 0.2 * move.duration_s <= status.elapsed_s <= 0.8 * move.duration_s + 0.06
+        [fault] = faults.injected
+        assert fault.kind == kind
+        assert fault.t_s == pytest.approx(status.started_s + status.elapsed_s, abs=0.06)
+        stopped = RobotState.PROTECTIVE_STOP if kind == "protective-stop" else RobotState.DISCONNECTED
+        clear_s = CONFIG.recovery.injected_clear_s
+        clears_at_s = fault.t_s + (max(clear_s, UNLOCK_DELAY_S) if kind == "protective-stop" else clear_s)
+        d.advance(clears_at_s - d.now_s() - 0.2)
+        assert d.robot_state() is stopped and d.recover() is stopped
+        d.advance(0.3)
+        assert d.recover() is RobotState.READY
+        faults.probabilities[kind] = 0.0
+        back = MOTION.joint_move(d.joint_positions(), move.q_start)
+        assert _run(rig, back, "retract") is MotionState.SUCCEEDED
+        assert len(faults.injected) == 1
+    finally:
+        rig.close()
+
+
+def test_the_rig_s_world_slips_a_grasp_and_knocks_an_object_to_the_edge_through_the_ur5_driver() -> None:
+    """With the PyBullet world as the fake controller's arm: a slip shows in gripper_holding() (the
+    gripper reports the fingers closing on past the object), and going home knocks an object."""
+    from executive.config import GoalPlacement, ObjectPlacement, ScenarioConfig
+    from executive.drivers.factory import make_driver
+    from executive.faults import FaultInjector, FaultSpec
+    from executive.scenario import generate_scene
+
+    xy = (0.45, -0.1)
+    placements = (ObjectPlacement(colour=Colour.RED, xy_m=xy),
+                  ObjectPlacement(colour=Colour.BLUE, xy_m=(0.6, 0.2)))
+    goals = tuple(GoalPlacement(colour=g.colour, xy_m=g.p_table_centre) for g in GOALS)
+    config = load_config(None, {"driver": "ur5", "ur5.fake_controller": True}).model_copy(
+        update={"scenario": ScenarioConfig(n_objects=2, objects=placements, goals=goals)})
+    faults = FaultInjector.from_specs([FaultSpec("grasp-slip", 1.0), FaultSpec("edge-knock", 1.0)], seed=2)
+    setup = make_driver(config, generate_scene(config.scenario, np.random.default_rng(0)), faults)
+    d = setup.driver
+    assert setup.truth is not None
+    d.connect()
+    try:
+        r = config.robot
+        grasp_z = r.grasp_height_m + r.gripper.tcp_offset_m
+        R_down = np.array([[0.0, -1.0, 0.0], [-1.0, 0.0, 0.0], [0.0, 0.0, -1.0]])
+
+        def run(trajectory: JointTrajectory, kind: str) -> None:
+            d.start_trajectory(trajectory, kind)
+            for _ in range(400):
+                if d.motion_status().state is not MotionState.RUNNING:
+                    break
+                d.advance(0.05)
+            assert d.motion_status().state is MotionState.SUCCEEDED, d.motion_status().error
+
+        pregrasp = T_BASE_TABLE @ make_transform(R_down, (*xy, grasp_z + r.pregrasp_lift_m))
+        run(MOTION.move_to_pose(d.joint_positions(), pregrasp), "approach")
+        run(MOTION.linear_move(d.joint_positions(), T_BASE_TABLE @ make_transform(R_down, (*xy, grasp_z))),
+            "descend")
+        d.start_gripper(True)
+        for _ in range(40):
+            if d.motion_status().state is not MotionState.RUNNING:
+                break
+            d.advance(0.05)
+        assert d.gripper_holding()
+        run(MOTION.linear_move(d.joint_positions(), pregrasp), "linear up")
+        assert not d.gripper_holding()
+        assert [f.kind for f in faults.injected] == ["grasp-slip"]
+        np.testing.assert_allclose(setup.truth.true_objects()[0].p_table_object, xy, atol=0.005)
+        run(MOTION.joint_move(d.joint_positions(), np.array(config.robot.home_joints_rad)), "home")
+        assert [f.kind for f in faults.injected] == ["grasp-slip", "edge-knock"]
+        knocked = int(faults.injected[1].detail.split()[1])
+        _, _, y_min, y_max = config.table.bounds()
+        y = setup.truth.true_objects()[knocked].p_table_object[1]
+        assert min(y_max - y, y - y_min) - config.object_spec.radius_m <= 0.03 + 1e-3
+    finally:
+        d.close()

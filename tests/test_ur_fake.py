@@ -32,6 +32,7 @@ from executive.drivers.ur_fake import (
     IdealPlant,
     Plant,
 )
+from executive.drivers.ur_fake_controller import SCRIPT_STOP_DECELERATION_RADPS2
 from executive.drivers.ur_frames import T_BASELINK_BASE, T_from_ur_pose
 from executive.motion.kinematics import UR5Kinematics
 
@@ -453,8 +454,11 @@ def test_protective_stop_mid_stream_refuses_servoj_until_unlocked_after_5_s_and_
     assert r.getSafetyMode() == SAFETY_MODE_PROTECTIVE_STOP
     assert r.getSafetyStatusBits() == (1 << 2) | (1 << 10)
     assert not c.isProgramRunning() and r.getRuntimeState() == 1
+    ctl.step(0.1)  # the controller brakes (category 2): 0.1 rad/s at 3 rad/s^2 takes 33 ms
     q_stopped = np.asarray(r.getActualQ())
-    np.testing.assert_allclose(q_stopped, q + 0.1 * 0.5, atol=1e-9)  # held where the stop caught it
+    braking_rad = 0.1**2 / (2 * SCRIPT_STOP_DECELERATION_RADPS2)
+    np.testing.assert_allclose(q_stopped, q + 0.1 * 0.5, atol=braking_rad + 1e-9)  # near where it caught it
+    np.testing.assert_array_equal(r.getActualQd(), np.zeros(6))
     assert not c.setTcp([0.0] * 6) and not c.isJointsWithinSafetyLimits(ctl.q.tolist())
     assert not c.servoStop() and c.stopJ() is None
     ctl.step(3.0)
@@ -613,3 +617,57 @@ def test_init_period_is_a_timedelta_on_the_controller_clock() -> None:
     assert ctl.control.initPeriod() == timedelta(seconds=3.0)
     ctl.receive.waitPeriod(ctl.receive.initPeriod())
     assert ctl.t_s == pytest.approx(3.008)
+
+
+# -- scheduled faults: what the fake rig's fault injection uses ----------------------------------------
+
+
+def test_a_simulated_operator_unlocks_a_scheduled_stop_but_not_before_the_controller_allows() -> None:
+    ctl = FakeURController()
+    ctl.protective_stop_at(0.5, operator_unlock_after_s=2.0)  # 2 s: the controller still says 5
+    ctl.step(0.49)
+    assert not ctl.receive.isProtectiveStopped()
+    ctl.step(0.02)
+    assert ctl.receive.isProtectiveStopped() and not ctl.script_running
+    ctl.step(5.5 - 0.51 - 1e-3)  # the stop at 0.5 s, the unlock 5 s after it
+    assert ctl.receive.isProtectiveStopped()
+    ctl.step(2e-3)
+    assert not ctl.receive.isProtectiveStopped()
+    assert not ctl.control.isProgramRunning()  # the unlock does not restart the script
+    assert ctl.control.reuploadScript() and ctl.control.isProgramRunning()
+    assert [what for _, what in ctl.faults] == ["protective stop: injected",
+                                                "protective stop unlocked by the operator"]
+    ctl.protective_stop_at(ctl.t_s, operator_unlock_after_s=7.0)
+    ctl.step(6.99)
+    assert ctl.receive.isProtectiveStopped()
+    ctl.step(0.02)
+    assert not ctl.receive.isProtectiveStopped()
+
+
+def test_a_scheduled_connection_loss_drops_the_links_and_the_network_returns_later() -> None:
+    ctl = FakeURController()
+    ctl.lose_connection_at(1.0, restore_after_s=3.0)
+    ctl.step(0.999)
+    assert ctl.receive.isConnected() and ctl.network_up
+    ctl.step(0.002)
+    assert not ctl.receive.isConnected() and not ctl.control.isConnected() and not ctl.network_up
+    with pytest.raises(RuntimeError):
+        ctl.control.reconnect()
+    ctl.step(3.0)
+    assert ctl.network_up and not ctl.receive.isConnected()  # back, but links stay down until reconnect
+    assert ctl.control.reconnect() and ctl.receive.reconnect()
+    assert ctl.receive.getTimestamp() == pytest.approx(4.001)
+
+
+def test_pending_faults_can_be_cancelled_but_what_follows_a_fault_that_happened_cannot() -> None:
+    ctl = FakeURController()
+    ctl.protective_stop_at(1.0, operator_unlock_after_s=5.0)
+    ctl.lose_connection_at(2.0, restore_after_s=1.0)
+    ctl.cancel_pending_faults()
+    ctl.step(3.0)
+    assert not ctl.receive.isProtectiveStopped() and ctl.receive.isConnected() and ctl.faults == []
+    ctl.protective_stop_at(3.5, operator_unlock_after_s=5.0)
+    ctl.step(1.0)
+    ctl.cancel_pending_faults()  # the stop has happened: the operator still comes
+    ctl.step(5.0)
+    assert not ctl.receive.isProtectiveStopped()

@@ -1,50 +1,152 @@
 name: pick
 description: >
-  The Pick&Place baseline: the same loop as push_pick.yaml with the pick-only planner and no push branch.
+  The Pick&Place baseline: the same executive as push_pick.yaml (guards, recovery, typed aborts) with the
+  pick-only planner and no push branch: a failed grasp is retried once from a fresh perception, then the
+  action is given up on and replanned.
 root:
-  type: Fallback
-  name: Sort
-  memory: false                  # re-check "All Sorted?" every tick: SUCCESS ends the episode
+  type: Sequence
+  name: Executive
+  memory: false                        # the guards are re-checked every tick
   children:
-    - AllSorted
-    - type: SuccessIsRunning
-      name: Keep Sorting
-      child:
-        type: Sequence
-        name: Sort Step
-        memory: true
-        children:
-          - StepBudgetLeft
-          - type: Retry              # a frame without a usable view (typed PerceptionError) is
-            name: Perceive Retry     # retried: 3 failed perceptions in a row end the episode
-            params: {num_failures: 3}
-            child: Perceive
-          - type: Fallback
-            name: Done Or Act
-            memory: true
+    - NotAborted                       # an Abort deep in a recovery branch ends the run here
+    - NoStopRequested                  # FAILURE (abort stop-requested) preempts and cancels the motion
+    - TimeBudgetLeft                   # FAILURE (abort time-budget)
+    - type: Fallback
+      name: Robot Ready Or Wait
+      memory: false
+      children:
+        - RobotReady
+        - type: Recovery               # a protective stop or lost link: the sorting branch below is
+          params: {branch: resume-after-stop}   # preempted (its motion cancelled), the robot held
+          child:
+            type: WaitForRobot         # FAILURE after recovery.robot_wait_timeout_s (typed abort)
+    - type: Fallback
+      name: Sort
+      memory: false                    # re-check "All Sorted?" every tick: SUCCESS ends the episode
+      children:
+        - AllSorted
+        - type: SuccessIsRunning       # one finished step is not the end: loop
+          name: Keep Sorting
+          child:
+            type: Sequence
+            name: Sort Step
             children:
-              - AllSorted
-              - type: Sequence
-                name: Act
-                memory: true
+              - type: Fallback
+                name: Budget Or Abort
                 children:
-                  - type: Plan
-                    params: {planner: pick-only}
-                  - type: Fallback
-                    name: Execute Or Recover
-                    memory: true
+                  - StepBudgetLeft
+                  - type: Abort
+                    params: {reason: step-budget}
+              - type: Sequence         # after a stop or a failure the arm may be anywhere: out of the
+                name: Clear The View   # camera's way first (all no-ops at home with nothing held)
+                children:
+                  - type: Fallback     # a stop mid-carry leaves the object in the fingers: place it
+                    name: Set Down Anything Held
                     children:
-                      - type: Sequence
-                        name: Pick Action
-                        memory: true
-                        children:
-                          - type: IsAction
-                            params: {kind: pick}
-                          - PickAndPlace
-                      - type: Sequence
-                        name: Recover
-                        memory: true
-                        children:
-                          - MarkActionFailed
-                          - LiftClear
+                      - NothingHeld
+                      - type: Recovery
+                        params: {branch: finish-held-place}
+                        child: PlaceHeldObject
+                  - LiftClear
                   - Home
+              - &perceive
+                type: Fallback
+                name: Perceive Or Recover
+                children:
+                  - Perceive
+                  - type: Recovery         # a bad frame, or one missing known objects: up to 2 more
+                    params: {branch: perception-retry}
+                    child:
+                      type: Retry
+                      name: Perceive Retry
+                      params: {num_failures: 2}
+                      child: {type: Perceive, name: Perceive Again}
+                  - type: Sequence
+                    name: Report Lost
+                    children:
+                      - ObjectsMissing
+                      - type: Recovery
+                        params: {branch: objects-lost}
+                        child: AcceptLostObjects
+                  - type: Abort
+                    params: {reason: perception-failed}
+              - type: Fallback
+                name: Give Up Or Go On
+                children:
+                  - type: Inverter     # left: only objects reported lost or marked unreachable
+                    name: Objects Left To Try?
+                    child: OnlyGivenUpLeft
+                  - type: Abort
+                    params: {reason: objects-given-up}
+              - type: Fallback
+                name: Done Or Act
+                children:
+                  - AllSorted
+                  - type: Sequence
+                    name: Act
+                    children:
+                      - type: Plan
+                        params: {planner: pick-only}
+                      - type: Fallback
+                        name: Execute Or Recover
+                        children:
+                          - &execute
+                            type: Fallback
+                            name: Execute Action
+                            children:
+                              - type: Sequence
+                                name: Pick Action
+                                children:
+                                  - type: IsAction
+                                    params: {kind: pick}
+                                  - type: Fallback
+                                    name: Pick Or Regrasp
+                                    children:
+                                      - PickAndPlace
+                                      - type: Sequence
+                                        name: Regrasp
+                                        children:
+                                          - type: LastFailureIs
+                                            params: {kind: grasp}
+                                          - type: Recovery
+                                            params: {branch: regrasp}
+                                            child:
+                                              type: Sequence
+                                              name: Regrasp Steps
+                                              children:
+                                                - LiftClear
+                                                - Home
+                                                - *perceive
+                                                - type: Plan
+                                                  params: {planner: pick-only, focus: pick}
+                                                - PickAndPlace
+                          - type: Sequence
+                            name: Next Best Action
+                            children:
+                              - FailedBeforeMoving
+                              - type: Recovery
+                                params: {branch: next-best-action}
+                                child:
+                                  type: Sequence
+                                  name: Next Best Steps
+                                  children:
+                                    - MarkActionFailed
+                                    - type: Plan
+                                      params: {planner: pick-only}
+                                    - *execute
+                          - type: Recovery
+                            params: {branch: replan}
+                            child:
+                              type: Sequence
+                              name: Lift And Replan
+                              children:
+                                - MarkActionFailed
+                                - LiftClear
+                      - Home
+                  - type: Sequence
+                    name: Mark Unreachable Objects
+                    children:
+                      - PlanningFailed
+                      - type: Recovery
+                        params: {branch: objects-unreachable}
+                        child: MarkUnreachable

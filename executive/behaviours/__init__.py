@@ -6,13 +6,18 @@ Every behaviour is built without I/O (so trees render without a robot) and bound
 
 from executive.behaviours.base import (
     EXCLUDED_KEY,
+    FAILURE_KEY,
+    LOST_KEY,
     OBJECTS_KEY,
     PLAN_KEY,
+    PLANNING_FAILURE_KEY,
     UNMATCHED_KEY,
+    UNREACHABLE_KEY,
     WORLD_KEY,
     ContextBehaviour,
+    ExecutionFailure,
 )
-from executive.behaviours.conditions import AllSorted, IsAction, StepBudgetLeft
+from executive.behaviours.conditions import AllSorted, IsAction, NothingHeld, StepBudgetLeft
 from executive.behaviours.motion import (
     TIMEOUT_FACTOR,
     TIMEOUT_MARGIN_S,
@@ -28,36 +33,77 @@ from executive.behaviours.motion import (
     StepError,
     TrajectoryStep,
 )
-from executive.behaviours.perceive import Perceive
-from executive.behaviours.pick_place import PickAndPlace
-from executive.behaviours.plan import PLANNER_NAMES, MarkActionFailed, Plan
+from executive.behaviours.perceive import AcceptLostObjects, LastPushAsPredicted, ObjectsMissing, Perceive
+from executive.behaviours.pick_place import PickAndPlace, PlaceHeldObject
+from executive.behaviours.plan import FOCUS_KINDS, PLANNER_NAMES, MarkActionFailed, Plan
+from executive.behaviours.recovery import (
+    ABORT_REASONS,
+    FAILURE_KINDS,
+    Abort,
+    FailedBeforeMoving,
+    LastFailureIs,
+    MarkUnreachable,
+    NoStopRequested,
+    NotAborted,
+    OnlyGivenUpLeft,
+    PlanningFailed,
+    Recovery,
+    RobotReady,
+    TimeBudgetLeft,
+    WaitForRobot,
+)
 
 __all__ = [
+    "ABORT_REASONS",
     "EXCLUDED_KEY",
+    "FAILURE_KEY",
+    "FAILURE_KINDS",
+    "FOCUS_KINDS",
+    "LOST_KEY",
     "OBJECTS_KEY",
     "PLANNER_NAMES",
+    "PLANNING_FAILURE_KEY",
     "PLAN_KEY",
     "TIMEOUT_FACTOR",
     "TIMEOUT_MARGIN_S",
     "UNMATCHED_KEY",
+    "UNREACHABLE_KEY",
     "WORLD_KEY",
+    "Abort",
+    "AcceptLostObjects",
     "AllSorted",
     "Approach",
     "ContextBehaviour",
+    "ExecutionFailure",
+    "FailedBeforeMoving",
     "GripperStep",
     "Home",
     "IsAction",
+    "LastFailureIs",
+    "LastPushAsPredicted",
     "LiftClear",
     "MarkActionFailed",
+    "MarkUnreachable",
     "MotionBehaviour",
+    "NoStopRequested",
+    "NotAborted",
+    "NothingHeld",
+    "ObjectsMissing",
+    "OnlyGivenUpLeft",
     "Perceive",
     "PickAndPlace",
+    "PlaceHeldObject",
     "Plan",
+    "PlanningFailed",
     "Push",
+    "Recovery",
     "Retract",
+    "RobotReady",
     "Step",
     "StepBudgetLeft",
     "StepChain",
     "StepError",
+    "TimeBudgetLeft",
     "TrajectoryStep",
+    "WaitForRobot",
 ]

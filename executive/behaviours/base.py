@@ -6,7 +6,8 @@ Construction is configuration only, so a tree can be built, validated and render
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING, Any, cast
+from dataclasses import dataclass
+from typing import TYPE_CHECKING, Any, Literal, cast
 
 import py_trees
 from py_trees.common import Access, Status
@@ -22,6 +23,24 @@ WORLD_KEY = "/perception/world"  # WorldState: those objects and the context's g
 UNMATCHED_KEY = "/perception/unmatched"  # tuple[str, ...]: clusters the latest perception could not explain
 PLAN_KEY = "/planning/plan"  # Plan: the action the executive is about to (or does) execute
 EXCLUDED_KEY = "/planning/excluded"  # frozenset[ActionKey]: failed actions, not to be planned again yet
+PLANNING_FAILURE_KEY = "/planning/failure"  # str: why the last Plan found nothing (unset after a plan)
+FAILURE_KEY = "/execution/failure"  # ExecutionFailure: the latest action failure, for recovery routing
+EXPECTED_KEY = "/perception/expected_counts"  # dict[Colour, int]: objects of each colour known to exist
+INCOMPLETE_KEY = "/perception/incomplete"  # IncompleteFrame: the last frame that missed known objects
+LOST_KEY = "/recovery/lost"  # frozenset[int]: objects reported lost (missing from the table for good)
+UNREACHABLE_KEY = "/recovery/unreachable"  # frozenset[int]: objects no planned action can sort
+
+FailureKind = Literal["infeasible", "grasp", "motion", "timeout", "driver"]
+
+
+@dataclass(frozen=True)
+class ExecutionFailure:
+    """Why an action behaviour failed, so recovery branches route on a type, not on message text."""
+
+    kind: FailureKind  # infeasible: nothing could be planned for it (IK, no plan), nothing was sent
+    node: str
+    reason: str
+    moved: bool  # whether any motion of the current action had run before it failed
 
 
 class ContextBehaviour(py_trees.behaviour.Behaviour):

@@ -6,17 +6,19 @@ from typing import Literal
 
 from py_trees.common import Access, Status
 
-from executive.behaviours.base import PLAN_KEY, WORLD_KEY, ContextBehaviour
+from executive.behaviours.base import LOST_KEY, PLAN_KEY, WORLD_KEY, ContextBehaviour
+from executive.drivers.protocol import DriverError
 
 ActionKind = Literal["push", "pick"]
 
 
 class AllSorted(ContextBehaviour):
-    """SUCCESS iff the latest perception has every object inside its own goal region."""
+    """SUCCESS iff the latest perception has every object inside its own goal region, none lost."""
 
     def __init__(self, name: str | None = None) -> None:
         super().__init__(name or "All Sorted?")
         self._register(WORLD_KEY, Access.READ)
+        self._register(LOST_KEY, Access.READ)
 
     def update(self) -> Status:
         world = self.read_world()
@@ -27,6 +29,10 @@ class AllSorted(ContextBehaviour):
         if misplaced:
             ids = ", ".join(str(i) for i in misplaced)
             self.feedback_message = f"{len(misplaced)} of {len(world.objects)} misplaced (ids {ids})"
+            return Status.FAILURE
+        lost = self._read(LOST_KEY)
+        if lost:
+            self.feedback_message = f"the {len(world.objects)} seen are sorted, but {sorted(lost)} are lost"
             return Status.FAILURE
         self.feedback_message = f"all {len(world.objects)} objects sorted"
         return Status.SUCCESS
@@ -54,6 +60,22 @@ class StepBudgetLeft(ContextBehaviour):
             return Status.SUCCESS
         self.feedback_message = f"budget spent: {used} of {self.max_actions} actions used"
         return Status.FAILURE
+
+
+class NothingHeld(ContextBehaviour):
+    """SUCCESS when the gripper holds nothing (asks the driver: the fingers are the only witness)."""
+
+    def __init__(self, name: str | None = None) -> None:
+        super().__init__(name or "Nothing Held?")
+
+    def update(self) -> Status:
+        try:
+            holding = self.context.driver.gripper_holding()
+        except DriverError as err:
+            self.feedback_message = f"cannot read the gripper: {err}"
+            return Status.FAILURE
+        self.feedback_message = "holding an object" if holding else "nothing held"
+        return Status.FAILURE if holding else Status.SUCCESS
 
 
 class IsAction(ContextBehaviour):

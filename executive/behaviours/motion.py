@@ -13,7 +13,8 @@ from typing import TYPE_CHECKING, TypeVar
 import numpy as np
 from py_trees.common import Access, Status
 
-from executive.behaviours.base import PLAN_KEY, ContextBehaviour
+from executive.behaviours.base import FAILURE_KEY, PLAN_KEY, ContextBehaviour, ExecutionFailure, FailureKind
+from executive.config import CARRY_CLEARANCE_M
 from executive.drivers.protocol import DriverError, MotionState, MotionStatus
 from executive.geometry import Matrix4, invert
 from executive.motion.trajectory import JointTrajectory, JointVector, TrajectoryError
@@ -28,12 +29,14 @@ ActionT = TypeVar("ActionT", PushAction, PickPlaceAction)
 # real controller) before it is cancelled: timeout_s = duration_s * TIMEOUT_FACTOR + TIMEOUT_MARGIN_S.
 TIMEOUT_FACTOR = 1.5
 TIMEOUT_MARGIN_S = 2.0
+AT_HOME_TOLERANCE_RAD = 2e-3  # Home sends nothing when every joint is this close to the home posture
 
 
 @dataclass(frozen=True)
 class TrajectoryStep:
     label: str
     trajectory: JointTrajectory
+    require_holding: bool = False  # a lift: FAILURE "object not lifted" if the fingers lost the object
 
     @property
     def duration_s(self) -> float:
@@ -64,8 +67,8 @@ class StepChain:
         self.gripper_time_s = gripper_time_s
         self.steps: list[Step] = []
 
-    def _add(self, label: str, trajectory: JointTrajectory) -> None:
-        self.steps.append(TrajectoryStep(label, trajectory))
+    def _add(self, label: str, trajectory: JointTrajectory, require_holding: bool = False) -> None:
+        self.steps.append(TrajectoryStep(label, trajectory, require_holding))
         self.q_rad = np.asarray(trajectory.q_end, dtype=float)
 
     def joint(self, label: str, q_goal_rad: JointVector) -> None:
@@ -75,8 +78,11 @@ class StepChain:
         """Joint move to ``T_base_tool``; IK on the branch of ``q_seed_rad`` (default: where the arm is)."""
         self._add(label, self.motion.move_to_pose(self.q_rad, T_base_tool, q_seed=q_seed_rad))
 
-    def linear(self, label: str, T_base_tool: Matrix4, speed_mps: float | None = None) -> None:
-        self._add(label, self.motion.linear_move(self.q_rad, T_base_tool, speed_mps=speed_mps))
+    def linear(
+        self, label: str, T_base_tool: Matrix4, speed_mps: float | None = None, require_holding: bool = False
+    ) -> None:
+        trajectory = self.motion.linear_move(self.q_rad, T_base_tool, speed_mps=speed_mps)
+        self._add(label, trajectory, require_holding)
 
     def gripper(self, label: str, close: bool, require_holding: bool = False) -> None:
         self.steps.append(GripperStep(label, close, self.gripper_time_s, require_holding))
@@ -102,6 +108,8 @@ class MotionBehaviour(ContextBehaviour):
         self._in_flight = False
         self._step_started_s = 0.0
         self.idle_reason = "nothing to do"  # feedback when build_steps added no step
+        self._error_kind: FailureKind = "infeasible"
+        self._register(FAILURE_KEY, Access.WRITE)
 
     def build_steps(self, chain: StepChain) -> None:
         """Append this behaviour's steps to ``chain``; raise StepError or TrajectoryError if it cannot."""
@@ -133,16 +141,19 @@ class MotionBehaviour(ContextBehaviour):
         self._index = 0
         self._error = None
         self._in_flight = False
+        if self.context.log.abort_reason is not None:  # the tree is unwinding: nothing new may move
+            self._error, self._error_kind = f"run aborted ({self.context.log.abort_reason})", "driver"
+            return
         driver = self.context.driver
         try:
             gripper_time_s = self.context.config.robot.gripper.actuation_time_s
             chain = StepChain(self.context.motion, driver.joint_positions(), gripper_time_s)
             self.build_steps(chain)
         except (TrajectoryError, StepError) as err:
-            self._error = f"infeasible, nothing sent: {err}"
+            self._error, self._error_kind = f"infeasible, nothing sent: {err}", "infeasible"
             return
         except DriverError as err:
-            self._error = f"cannot read the robot state: {err}"
+            self._error, self._error_kind = f"cannot read the robot state: {err}", "driver"
             return
         self.steps = chain.steps
         if self.steps:
@@ -161,7 +172,7 @@ class MotionBehaviour(ContextBehaviour):
             else:
                 driver.start_gripper(step.close)
         except DriverError as err:
-            self._error = f"{self._describe(index)} refused by the driver: {err}"
+            self._error, self._error_kind = f"{self._describe(index)} refused by the driver: {err}", "driver"
             return
         self._in_flight = True
         self._step_started_s = driver.now_s()
@@ -174,7 +185,7 @@ class MotionBehaviour(ContextBehaviour):
 
     def update(self) -> Status:
         if self._error is not None:
-            return self.fail(self._error)
+            return self.fail_action(self._error_kind, self._error)
         if not self.steps:
             self.feedback_message = self.idle_reason
             return Status.SUCCESS
@@ -184,19 +195,20 @@ class MotionBehaviour(ContextBehaviour):
             status = driver.motion_status()
         except DriverError as err:
             self._in_flight = False
-            return self.fail(f"{self._describe(self._index)}: lost the driver: {err}")
+            return self.fail_action("driver", f"{self._describe(self._index)}: lost the driver: {err}")
         if status.state is MotionState.SUCCEEDED:
             return self._on_succeeded(step, status)
         if status.state in (MotionState.FAILED, MotionState.CANCELLED):
             self._finish(status.elapsed_s)
             error = status.error or status.state.value
-            return self.fail(f"{self._describe(self._index)} {status.state.value}: {error}")
+            return self.fail_action("motion", f"{self._describe(self._index)} {status.state.value}: {error}")
         waited_s = driver.now_s() - self._step_started_s
         limit_s = self.step_timeout_s(step)
         if waited_s > limit_s:
             self._cancel()
             self._finish(waited_s)
-            return self.fail(
+            return self.fail_action(
+                "timeout",
                 f"timeout: {self._describe(self._index)} took {waited_s:.2f} s > {limit_s:.2f} s "
                 f"(planned {step.duration_s:.2f} s)"
             )
@@ -205,17 +217,24 @@ class MotionBehaviour(ContextBehaviour):
 
     def _on_succeeded(self, step: Step, status: MotionStatus) -> Status:
         self._finish(status.elapsed_s)
-        grasp = isinstance(step, GripperStep) and step.require_holding
-        if grasp and not self.context.driver.gripper_holding():
-            return self.fail(f"{self._describe(self._index)}: nothing caught")
+        if step.require_holding and not self.context.driver.gripper_holding():
+            lost = "nothing caught" if isinstance(step, GripperStep) else "object not lifted"
+            return self.fail_action("grasp", f"{self._describe(self._index)}: {lost}")
         self.on_step_succeeded(step)
         if self._index + 1 == len(self.steps):
             self.feedback_message = f"done: {len(self.steps)} steps"
             return Status.SUCCESS
         self._start(self._index + 1)
         if self._error is not None:
-            return self.fail(self._error)
+            return self.fail_action(self._error_kind, self._error)
         return Status.RUNNING
+
+    def fail_action(self, kind: FailureKind, reason: str) -> Status:
+        """FAILURE, with what went wrong on the blackboard for the recovery branches to route on."""
+        record = self.context.log.actions[-1] if self.context.log.actions else None
+        moved = record is not None and bool(record.motions)
+        self._blackboard.set(FAILURE_KEY, ExecutionFailure(kind, self.name, reason, moved))
+        return self.fail(reason)
 
     def _cancel(self) -> None:
         try:
@@ -278,22 +297,37 @@ class Home(MotionBehaviour):
     default_name = "Home"
 
     def build_steps(self, chain: StepChain) -> None:
-        chain.joint("home", np.array(self.context.config.robot.home_joints_rad, dtype=float))
+        q_home = np.array(self.context.config.robot.home_joints_rad, dtype=float)
+        if float(np.max(np.abs(chain.q_rad - q_home))) <= AT_HOME_TOLERANCE_RAD:
+            self.idle_reason = "already home"
+            return
+        chain.joint("home", q_home)
 
 
 class LiftClear(MotionBehaviour):
-    """Recovery after a failed action: lift off the table from wherever the arm stopped."""
+    """Recovery after a failed action: lift off the table from wherever the arm stopped.
+
+    Clear means above the approach height and with the finger pads above the objects' tops: a failed
+    grasp leaves tool0 above the approach height with the fingers still around the object, and the
+    joint move home from there would drag them through it.
+    """
 
     default_name = "Lift Clear"
+
+    def clear_height_m(self) -> float:
+        config = self.context.config
+        fingers_clear_m = config.robot.gripper.tcp_offset_m + config.object_spec.height_m + CARRY_CLEARANCE_M
+        return max(config.robot.approach_height_m, fingers_clear_m)
 
     def build_steps(self, chain: StepChain) -> None:
         robot = self.context.config.robot
         T_table_base = self.context.T_table_base
         T_table_tool = T_table_base @ self.context.driver.tool_pose()
         z_table_tool_m = float(T_table_tool[2, 3])
-        if z_table_tool_m >= robot.approach_height_m:
+        clear_m = self.clear_height_m()
+        if z_table_tool_m >= clear_m:
             self.idle_reason = f"already clear: tool {z_table_tool_m:.3f} m above the table"
             return
         T_table_goal = T_table_tool.copy()
-        T_table_goal[2, 3] += robot.retract_lift_m
+        T_table_goal[2, 3] = max(z_table_tool_m + robot.retract_lift_m, clear_m)
         chain.linear("lift", invert(T_table_base) @ T_table_goal)

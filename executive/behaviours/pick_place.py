@@ -36,7 +36,7 @@ class PickAndPlace(MotionBehaviour):
         chain.pose("to pregrasp", keyframes.pregrasp.matrix())
         chain.linear("linear down", keyframes.grasp.matrix())
         chain.gripper("close gripper", close=True, require_holding=True)
-        chain.linear("linear up", keyframes.pregrasp.matrix())
+        chain.linear("linear up", keyframes.pregrasp.matrix(), require_holding=True)
         chain.pose("to preplace", keyframes.preplace.matrix())
         chain.linear("linear down to place", keyframes.place.matrix())
         chain.gripper("release", close=False)
@@ -49,3 +49,35 @@ class PickAndPlace(MotionBehaviour):
     def on_step_succeeded(self, step: Step) -> None:
         if isinstance(step, GripperStep):
             self.gripper_known_open = not step.close
+
+
+class PlaceHeldObject(MotionBehaviour):
+    """Recovery after a stop mid-carry: finish the interrupted pick-and-place instead of dropping it.
+
+    A protective stop or a lost link halts the arm with the object still in the fingers; lifting clear,
+    going home and opening the gripper for the next pick would drop it from 0.26 m (seen with injected
+    stops). So: straight up to carry height if below it, on to the planned preplace, down, release, up.
+    Nothing to do when the fingers hold nothing.
+    """
+
+    default_name = "Place Held Object"
+
+    def __init__(self, name: str | None = None, timeout_factor: float = TIMEOUT_FACTOR) -> None:
+        super().__init__(name, timeout_factor)
+        self._register(PLAN_KEY, Access.READ)
+
+    def build_steps(self, chain: StepChain) -> None:
+        if not self.context.driver.gripper_holding():
+            self.idle_reason = "nothing held"
+            return
+        keyframes = self.planned_action(PickPlaceAction).keyframes
+        T_base_tool = chain.T_base_tool()
+        z_carry_m = keyframes.preplace.p_base_tool[2]
+        if T_base_tool[2, 3] < z_carry_m - 1e-3:
+            T_up = T_base_tool.copy()
+            T_up[2, 3] = z_carry_m
+            chain.linear("linear up to carry", T_up, require_holding=True)
+        chain.pose("to preplace", keyframes.preplace.matrix())
+        chain.linear("linear down to place", keyframes.place.matrix())
+        chain.gripper("release", close=False)
+        chain.linear("linear up from place", keyframes.preplace.matrix())

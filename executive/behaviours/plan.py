@@ -6,22 +6,40 @@ from typing import Any, cast
 
 from py_trees.common import Access, Status
 
-from executive.behaviours.base import EXCLUDED_KEY, PLAN_KEY, WORLD_KEY, ContextBehaviour
+from executive.behaviours.base import (
+    EXCLUDED_KEY,
+    PLAN_KEY,
+    PLANNING_FAILURE_KEY,
+    UNREACHABLE_KEY,
+    WORLD_KEY,
+    ContextBehaviour,
+)
 from executive.planning.actions import ActionKey, Planner, PlanningError, action_key
+from executive.world import WorldState
 
 PLANNER_NAMES = ("greedy", "pick-only")
+FOCUS_KINDS = ("pick", "push")
+_KINDS = ("pick", "push")
 
 
 class Plan(ContextBehaviour):
-    """Planning is synchronous (the robot is at home, nothing to poll); its wall time is in the Plan."""
+    """Planning is synchronous (the robot is at rest, nothing to poll); its wall time is in the Plan.
 
-    def __init__(self, name: str | None = None, planner: str = "greedy") -> None:
-        super().__init__(name or "Plan")
+    ``focus`` (a recovery's plan) offers the planner only that kind of action on the object of the
+    action that just failed: a regrasp (``pick``) or a push instead of the pick (``push``).
+    """
+
+    def __init__(self, name: str | None = None, planner: str = "greedy", focus: str | None = None) -> None:
+        if focus is not None and focus not in FOCUS_KINDS:
+            raise ValueError(f"Plan: focus must be one of {', '.join(FOCUS_KINDS)}, got {focus!r}")
+        super().__init__(name or ("Plan" if focus is None else f"Plan {focus.capitalize()} Of Failed Object"))
         self.planner_name = planner
+        self.focus = focus
         self._register(WORLD_KEY, Access.READ)
         self._register(PLAN_KEY, Access.WRITE)
         self._register(EXCLUDED_KEY, Access.WRITE)
-        self._last_key: ActionKey | None = None
+        self._register(PLANNING_FAILURE_KEY, Access.WRITE)
+        self._register(UNREACHABLE_KEY, Access.READ)
 
     def setup(self, **kwargs: Any) -> None:
         super().setup(**kwargs)
@@ -30,7 +48,7 @@ class Plan(ContextBehaviour):
             raise KeyError(f"{self.name}: no planner {self.planner_name!r} in the context (have: {known})")
         self._blackboard.unset(PLAN_KEY)
         self._blackboard.unset(EXCLUDED_KEY)
-        self._last_key = None
+        self._blackboard.unset(PLANNING_FAILURE_KEY)
 
     @property
     def planner(self) -> Planner:
@@ -45,13 +63,14 @@ class Plan(ContextBehaviour):
         if world is None:
             return self.fail("nothing perceived yet")
         heuristic_before = world.heuristic()
-        excluded = self._excluded()
+        excluded = self._excluded(world)
         try:
             plan = self.planner.plan(world, self.context.rng, excluded)
         except PlanningError as err:
+            self._blackboard.set(PLANNING_FAILURE_KEY, f"{self.planner_name} planner: {err}")
             return self.fail(f"{self.planner_name} planner: {err}")
+        self._blackboard.unset(PLANNING_FAILURE_KEY)
         self._blackboard.set(PLAN_KEY, plan)
-        self._last_key = action_key(plan.chosen.action)
         self.context.log.record_plan(plan, heuristic_before, self.now_s())
         chosen = plan.chosen
         self.feedback_message = (
@@ -61,13 +80,21 @@ class Plan(ContextBehaviour):
         )
         return Status.SUCCESS
 
-    def _excluded(self) -> frozenset[ActionKey]:
-        """Actions given up on since the last success; a success changes the table, so it clears them."""
+    def _excluded(self, world: WorldState) -> frozenset[ActionKey]:
+        """Actions given up on since the last success (a success changes the table, so it clears them),
+        the actions on objects marked unreachable, and under ``focus`` everything but the one action."""
         excluded = cast("frozenset[ActionKey]", self._read(EXCLUDED_KEY) or frozenset())
-        if self._last_key is not None and self._last_key not in excluded and excluded:
+        actions = self.context.log.actions
+        if excluded and actions and actions[-1].failure is None:
             excluded = frozenset()
             self._blackboard.set(EXCLUDED_KEY, excluded)
-        return excluded
+        unreachable = cast("frozenset[int]", self._read(UNREACHABLE_KEY) or frozenset())
+        excluded |= {(kind, i) for i in unreachable for kind in _KINDS}
+        if self.focus is not None and actions:
+            target = actions[-1].object_id
+            everything = {(kind, o.object_id) for o in world.objects for kind in _KINDS}
+            excluded |= everything - {(self.focus, target)}
+        return frozenset(excluded)
 
 
 class MarkActionFailed(ContextBehaviour):
@@ -88,6 +115,9 @@ class MarkActionFailed(ContextBehaviour):
             return Status.SUCCESS
         key = action_key(plan.chosen.action)
         excluded = cast("frozenset[ActionKey]", self._read(EXCLUDED_KEY) or frozenset())
+        if key in excluded:
+            self.feedback_message = f"{key[0]} of object {key[1]} already excluded"
+            return Status.SUCCESS
         self._blackboard.set(EXCLUDED_KEY, excluded | {key})
         self.feedback_message = f"excluded {key[0]} of object {key[1]} until an action succeeds"
         return Status.SUCCESS

@@ -39,6 +39,15 @@ class MotionStatus:
     error: str | None = None
 
 
+class RobotState(Enum):
+    """Whether the robot takes commands; anything but READY means it is stopped and held (or unreachable)."""
+
+    READY = "ready"
+    PROTECTIVE_STOP = "protective-stop"  # the controller stopped the arm; an operator must unlock it
+    EMERGENCY_STOP = "emergency-stop"  # never resumed by software
+    DISCONNECTED = "disconnected"  # no link to the controller: the arm has stopped on its watchdog
+
+
 class DriverError(RuntimeError):
     """The driver refused or lost a command (protective stop, busy, disconnected)."""
 
@@ -87,4 +96,18 @@ class Driver(Protocol):
 
     def gripper_holding(self) -> bool:
         """Whether the closed gripper has something between its fingers."""
+        ...
+
+    def robot_state(self) -> RobotState:
+        """The controller's safety state now; a stop also ends any running motion as FAILED."""
+        ...
+
+    def recover(self) -> RobotState:
+        """One non-blocking attempt to make a stopped robot READY again, returning the state after it.
+
+        Resumes only what software may resume: after the operator unlocked a protective stop (or, in
+        simulation, once the injected one has cleared) it restarts the control script; a lost link is
+        reconnected when the controller answers again. An emergency stop is never cleared here.
+        Raises nothing for "not yet": the caller retries until its own timeout.
+        """
         ...

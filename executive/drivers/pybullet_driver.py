@@ -8,6 +8,10 @@ contact with objects comes from the arm's links pushing them, not from scripted 
 Safety (executive/drivers/safety.py): every trajectory is checked against the envelope before it is
 accepted (a violation raises SafetyViolation and nothing starts), and every physics step's commanded
 joints go through ``envelope_monitor``, holds included.
+
+Faults (executive/faults.py, executive/drivers/sim_faults.py): given a FaultInjector, the driver is
+also its own simulated controller (protective stops and lost links, held until they clear and
+``recover()`` is called) and moves objects on purpose (grasp slip, push nudge, edge knock).
 """
 
 from __future__ import annotations
@@ -19,8 +23,10 @@ import pybullet as p
 
 from executive.config import RunConfig
 from executive.drivers import pybullet_scene as ps
-from executive.drivers.protocol import DriverError, MotionState, MotionStatus
+from executive.drivers.protocol import DriverError, MotionState, MotionStatus, RobotState
 from executive.drivers.safety import HOLD_KIND, EnvelopeMonitor, SafetyEnvelope
+from executive.drivers.sim_faults import SimController, SimFaults
+from executive.faults import FaultInjector
 from executive.geometry import Matrix4, invert
 from executive.motion.kinematics import UR5Kinematics
 from executive.motion.trajectory import JointTrajectory, JointVector
@@ -69,7 +75,7 @@ class PyBulletDriver:
 
     name = "pybullet"
 
-    def __init__(self, config: RunConfig, scene: Scene) -> None:
+    def __init__(self, config: RunConfig, scene: Scene, faults: FaultInjector | None = None) -> None:
         self._config = config
         self._scene = scene
         self._dt_s = 1.0 / config.physics_rate_hz
@@ -87,6 +93,9 @@ class PyBulletDriver:
         self.envelope = SafetyEnvelope(config, kinematics, T_tb)
         self.envelope_monitor = EnvelopeMonitor(config, kinematics, T_tb)
         self._hold_monitored: JointVector | None = None
+        self.faults = faults if faults is not None else FaultInjector.none()
+        self._controller = SimController(self.faults, config.recovery.injected_clear_s)
+        self._sim_faults = SimFaults(self, self.faults, kinematics)
 
     # -- connection -------------------------------------------------------------------------------
 
@@ -121,6 +130,10 @@ class PyBulletDriver:
         p.disconnect(physicsClientId=client)
 
     @property
+    def config(self) -> RunConfig:
+        return self._config
+
+    @property
     def bodies(self) -> ps.SceneBodies:
         """Body ids of the built world (for tests and tooling that inspect the simulation)."""
         if self._bodies is None:
@@ -150,6 +163,7 @@ class PyBulletDriver:
             self._command(b)
             p.stepSimulation(physicsClientId=b.client)
             self._steps += 1
+            self._strike_fault()
             self._update_motion()
 
     # -- measurements -----------------------------------------------------------------------------
@@ -228,10 +242,13 @@ class PyBulletDriver:
         self._hold_monitored = None
         self._motion = _TrajectoryRun(trajectory, kind, self.now_s())
         self._status = MotionStatus(MotionState.RUNNING, kind, self.now_s())
+        self._sim_faults.trajectory_started(kind, self.now_s())
+        self._controller.trajectory_started(kind, self.now_s(), trajectory.duration_s)
 
     def start_gripper(self, close: bool) -> None:
         kind = "gripper_close" if close else "gripper_open"
         self._refuse_if_busy(kind)
+        self._sim_faults.gripper_commanded(close)
         self._fingers_closed = close
         self._finger_target_m = ps.FINGER_STROKE_M + FINGER_OVERDRIVE_M if close else -FINGER_OVERDRIVE_M
         self._motion = _GripperRun(close, self.now_s())
@@ -256,22 +273,47 @@ class PyBulletDriver:
 
     def cancel(self) -> None:
         if self._motion is None:
-            return
+            return  # idle, or a stop already ended the motion
         if isinstance(self._motion, _GripperRun):
             self._finger_target_m = float(np.mean(self.finger_positions_m()))
         self._q_hold = self.joint_positions()
         self._qd_hold = np.zeros(6)
         self._finish(MotionState.CANCELLED)
 
+    # -- the simulated controller's safety state -----------------------------------------------
+
+    def robot_state(self) -> RobotState:
+        if self._bodies is None:
+            return RobotState.DISCONNECTED
+        return self._controller.state
+
+    def recover(self) -> RobotState:
+        """READY once an injected stop or lost link has cleared; the arm resumes from where it is held."""
+        if self._bodies is None:
+            return RobotState.DISCONNECTED
+        return self._controller.recover(self.now_s())
+
     # -- internals --------------------------------------------------------------------------------
 
     def _refuse_if_busy(self, kind: str) -> None:
         if self._bodies is None:
             raise DriverError(f"pybullet: cannot start {kind}: not connected")
+        if self._controller.state is not RobotState.READY:
+            raise DriverError(f"pybullet: cannot start {kind}: {self._controller.describe()}")
         if self._motion is not None:
             raise DriverError(
                 f"pybullet: cannot start {kind} while {self._status.kind} is running"
             )
+
+    def _strike_fault(self) -> None:
+        """An injected stop or lost link whose time has come: the arm brakes and holds where it is."""
+        if not isinstance(self._motion, _TrajectoryRun):
+            return
+        error = self._controller.strike(self.now_s())
+        if error is not None:
+            self._q_hold = self.joint_positions()
+            self._qd_hold = np.zeros(6)
+            self._finish(MotionState.FAILED, error)
 
     def _arm_state(self) -> tuple[JointVector, JointVector]:
         b = self.bodies
@@ -397,4 +439,7 @@ class PyBulletDriver:
     def _finish(self, state: MotionState, error: str | None = None) -> None:
         s = self._status
         self._status = MotionStatus(state, s.kind, s.started_s, self.now_s() - s.started_s, error)
-        self._motion = None
+        ended, self._motion = self._motion, None
+        if isinstance(ended, _TrajectoryRun):
+            self._controller.motion_ended()
+            self._sim_faults.trajectory_ended(ended.kind, state, self.now_s())

@@ -1,5 +1,6 @@
-"""Reaching a UR controller: ur_rtde's three interfaces, the controller's series, and the unlock of a
-protective stop, which needs no control interface (none can be created while the stop lasts).
+"""Reaching a UR controller: ur_rtde's three interfaces, the controller's series, its state (as a
+RobotState, in words, and its clock through a link that may drop), and the unlock of a protective
+stop, which needs no control interface (none can be created while the stop lasts).
 
 Split from :mod:`executive.drivers.ur5_driver` so the CLI's ``recover`` and the fake controller's rig
 reach the controller without the streaming driver.
@@ -8,14 +9,16 @@ reach the controller without the streaming driver.
 from __future__ import annotations
 
 import importlib
+import time
 from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
 
 from executive.config import RunConfig
-from executive.drivers.protocol import DriverError
+from executive.drivers.protocol import DriverError, RobotState
 
 RATE_BY_SERIES_HZ = {"cb3": 125.0, "e-series": 500.0}
+ROBOT_MODE_RUNNING = 7  # getRobotMode(): powered, brakes released; anything else needs the operator
 
 
 @dataclass
@@ -65,6 +68,62 @@ def real_interfaces(config: RunConfig, dry_run: bool) -> URInterfaces:
     except RuntimeError as err:
         raise DriverError(f"ur5: cannot connect to {host}: {err}") from None
     return URInterfaces(receive, control, dashboard)
+
+
+class LinkClock:
+    """The controller's clock (``getTimestamp`` minus ``t0_s``) read through a link that may drop.
+
+    A dropped link freezes the timestamp; the robot's time still passes, and the tree's timeouts need
+    it: from the last live reading it runs on by the time ``advance`` ran (``lockstep``) or by the wall
+    clock (a real robot). It never goes back when the link returns.
+    """
+
+    def __init__(self, lockstep: bool) -> None:
+        self.lockstep = lockstep
+        self.advanced_s = 0.0  # lockstep: robot time the driver's advance() has run
+        self._now_s = 0.0
+        self._live = (0.0, 0.0, 0.0)  # (now_s, advanced_s, monotonic) at the last reading with a link
+
+    def read(self, receive: Any, t0_s: float) -> float:
+        t_s = float(receive.getTimestamp()) - t0_s
+        if receive.isConnected():
+            self._live = (t_s, self.advanced_s, time.monotonic())
+        else:
+            live_s, advanced_s, wall_s = self._live
+            since_s = self.advanced_s - advanced_s if self.lockstep else time.monotonic() - wall_s
+            t_s = max(t_s, live_s + since_s)
+        self._now_s = max(self._now_s, t_s)
+        return self._now_s
+
+
+def read_robot_state(receive: Any, control: Any | None) -> RobotState:
+    """The controller's safety mode, link and script as a RobotState (``control`` None: a dry run)."""
+    if not receive.isConnected() or (control is not None and not control.isConnected()):
+        return RobotState.DISCONNECTED
+    # Powered off or braked (after an emergency stop's release, say): only the operator powers it on.
+    if receive.isEmergencyStopped() or receive.getRobotMode() != ROBOT_MODE_RUNNING:
+        return RobotState.EMERGENCY_STOP
+    if receive.isProtectiveStopped():
+        return RobotState.PROTECTIVE_STOP
+    if control is not None and not control.isProgramRunning():
+        return RobotState.PROTECTIVE_STOP  # stopped without a stop to unlock: recover() restarts the script
+    return RobotState.READY
+
+
+def describe_controller(receive: Any, control: Any | None) -> str:
+    """Why the controller refuses commands, in words that start a stopped motion's error."""
+    if not receive.isConnected() or (control is not None and not control.isConnected()):
+        return "connection lost"
+    if receive.isEmergencyStopped():
+        return "emergency stop"
+    mode = receive.getRobotMode()
+    if mode != ROBOT_MODE_RUNNING:
+        return f"arm not running (robot mode {mode}): the operator powers it on"
+    if receive.isProtectiveStopped():
+        return "protective stop"
+    if control is not None and not control.isProgramRunning():
+        return "control script not running"
+    return f"safety mode {receive.getSafetyMode()}"
 
 
 def unlock_protective_stop(receive: Any, dashboard: Any, confirm: Callable[[str], bool]) -> bool:

@@ -8,29 +8,38 @@ Trajectories are streamed with ``servoJ``, one sample per control period, paced 
 - ``lockstep`` (the fake controller, tests): ``advance(dt)`` runs the cycles itself, so a run is
   deterministic and simulated time never depends on the machine.
 Every ur_rtde command's return value is checked: in a protective stop they return False instead of
-raising, and each becomes a typed :class:`DriverError`. Before a trajectory starts it must pass the
-safety envelope (:mod:`executive.drivers.safety`) and the controller's own safety-limit queries; in a
-dry run nothing is sent at all and the motions are recorded instead.
+raising, and each becomes a typed :class:`DriverError`. ``robot_state()`` maps the controller (safety
+mode, link, script) to a RobotState; ``recover()`` restarts the script once the operator has unlocked
+a protective stop, and reconnects a lost link. While the link is down the controller's clock cannot be
+read: ``now_s()`` runs on from its last reading (lockstep: the time advanced; thread: the wall clock).
+Before a trajectory starts it must pass the safety envelope (:mod:`executive.drivers.safety`) and the
+controller's own safety-limit queries; in a dry run nothing is sent at all and the motions are
+recorded instead.
 """
 
 from __future__ import annotations
 
+import contextlib
 import threading
 import time
 from collections.abc import Callable
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import Any, Literal
 
 import numpy as np
 
 from executive.config import RunConfig
-from executive.drivers.protocol import DriverError, MotionState, MotionStatus
+from executive.drivers.protocol import DriverError, MotionState, MotionStatus, RobotState
 from executive.drivers.safety import EnvelopeMonitor, SafetyEnvelope
 from executive.drivers.ur5_connection import (
     RATE_BY_SERIES_HZ,
+    LinkClock,
     URInterfaces,
+    describe_controller,
+    read_robot_state,
     unlock_protective_stop,
 )
+from executive.drivers.ur5_dry_run import DryArm, PlannedMotion
 from executive.drivers.ur_frames import T_BASELINK_BASE, T_from_ur_pose, ur_pose_from_T_baselink_tool
 from executive.geometry import Matrix4, invert
 from executive.motion.kinematics import UR5Kinematics
@@ -42,26 +51,6 @@ SETTLE_TOLERANCE_RAD = 0.005
 SETTLE_TIMEOUT_S = 1.0
 SAFETY_QUERY_STEP_S = 0.1  # the controller's own limit queries, along each trajectory
 CLOCK_WAIT_MARGIN_S = 1.0  # a real advance() gives the controller's clock this much slack (wall time)
-
-
-@dataclass(frozen=True)
-class PlannedMotion:
-    """A motion a dry run would have sent, with what its checks found."""
-
-    kind: str
-    duration_s: float
-    q_start: JointVector
-    q_end: JointVector
-    min_tool_height_m: float
-    max_joint_speed_radps: float
-    commands: int
-
-    def line(self) -> str:
-        return (
-            f"would send {self.kind:<22} {self.duration_s:6.2f} s, {self.commands:5d} servoJ, "
-            f"tool0 >= {self.min_tool_height_m:.3f} m over the table, joints <= "
-            f"{self.max_joint_speed_radps:.2f} rad/s: envelope ok"
-        )
 
 
 @dataclass
@@ -77,14 +66,6 @@ class _Stream:
 class _GripperRun:
     close: bool
     started_s: float
-
-
-@dataclass
-class _DryArm:
-    """The arm a dry run pretends to move: where the streamed commands would have taken it."""
-
-    q: JointVector
-    log: list[PlannedMotion] = field(default_factory=list)
 
 
 class UR5Driver:
@@ -120,11 +101,12 @@ class UR5Driver:
         self._run: _Stream | _GripperRun | None = None
         self._status = MotionStatus(MotionState.IDLE)
         self._t0_s = 0.0
-        self._dry: _DryArm | None = None
+        self._dry: DryArm | None = None
         self._dry_clock_s = 0.0
         self._thread: threading.Thread | None = None
         self._stop_thread = threading.Event()
         self._holding = False
+        self._clock = LinkClock(lockstep=pacing == "lockstep")
 
     @property
     def rate_hz(self) -> float:
@@ -145,7 +127,7 @@ class UR5Driver:
         io = self._connect_interfaces()
         self._io = io
         if self.dry_run:
-            self._dry = _DryArm(np.asarray(io.receive.getActualQ(), dtype=float))
+            self._dry = DryArm(np.asarray(io.receive.getActualQ(), dtype=float))
             self._dry_clock_s = 0.0
             return
         self._t0_s = float(io.receive.getTimestamp())
@@ -192,7 +174,7 @@ class UR5Driver:
     def now_s(self) -> float:
         if self.dry_run:
             return self._dry_clock_s
-        return float(self._need_io().receive.getTimestamp()) - self._t0_s
+        return self._clock.read(self._need_io().receive, self._t0_s)
 
     def advance(self, dt_s: float) -> None:
         if dt_s < 0:
@@ -204,6 +186,7 @@ class UR5Driver:
             period = 1.0 / self._rate_hz
             for _ in range(round(dt_s * self._rate_hz)):
                 with self._lock:
+                    self._clock.advanced_s += period
                     if isinstance(self._run, _Stream):
                         self._cycle(self._run)
                     else:
@@ -237,7 +220,13 @@ class UR5Driver:
         return T_BASELINK_BASE @ T_base_tcp @ invert(self._T_tool0_tcp)
 
     def gripper_holding(self) -> bool:
-        return self._holding
+        """Whether the last close stopped on an object; re-read while it holds one, so a slip (the
+        fingers closing on past it, ``OBJ 3``) shows."""
+        with self._lock:
+            if self._holding and self._run is None and self._gripper is not None:
+                with contextlib.suppress(DriverError):  # no answer: the last reading stands
+                    self._holding = bool(self._gripper.status().holding)
+            return self._holding
 
     # -- motions ----------------------------------------------------------------------------------
 
@@ -265,10 +254,11 @@ class UR5Driver:
             self._refuse_if_busy(kind)
             if self._dry is not None:
                 self._status = MotionStatus(MotionState.SUCCEEDED, kind, self.now_s(), 0.0)
-                self._dry.log.append(PlannedMotion(kind, 0.0, self._dry.q, self._dry.q, float("nan"), 0.0, 0))
+                self._dry.gripper(kind)
                 return
             if self._gripper is None:
                 raise DriverError(f"ur5: cannot start {kind}: no gripper configured")
+            self._refuse_if_stopped(kind)
             try:
                 self._gripper.start_close() if close else self._gripper.start_open()
             except DriverError as err:
@@ -286,13 +276,42 @@ class UR5Driver:
 
     def cancel(self) -> None:
         with self._lock:
-            if self._run is None:
-                return
+            if self._run is None or self.robot_state() is not RobotState.READY:
+                return  # idle, or a stop has just ended the motion (and holds the arm)
             cancelled_at_s = self.now_s()  # servoStop blocks while the arm brakes
             self._stop_arm()
             self._finish(MotionState.CANCELLED, at_s=cancelled_at_s)
 
     # -- recovery ---------------------------------------------------------------------------------
+
+    def robot_state(self) -> RobotState:
+        """The controller's state; a stop or a lost link also ends a running motion as FAILED."""
+        with self._lock:
+            if self._io is None:
+                return RobotState.DISCONNECTED
+            state = self._read_state()
+            if state is not RobotState.READY and self._run is not None and self._dry is None:
+                self._fail_stopped(self._run.started_s)
+            return state
+
+    def recover(self) -> RobotState:
+        """One attempt, never blocking for long: a lost link is reconnected once; an unlocked protective
+        stop gets its script back. The unlock itself is the operator's, on the pendant: not done here."""
+        with self._lock:
+            state = self.robot_state()
+            if self._dry is not None or self._io is None:
+                return state
+            if state is RobotState.DISCONNECTED:
+                try:
+                    self.reconnect()
+                except DriverError:
+                    return RobotState.DISCONNECTED
+                return self.robot_state()
+            if state is RobotState.PROTECTIVE_STOP and not self._need_io().receive.isProtectiveStopped():
+                with contextlib.suppress(DriverError, RuntimeError):  # refused, or the link went
+                    self._restart_script()
+                return self.robot_state()
+            return state
 
     def recover_from_protective_stop(self, confirm: Callable[[str], bool]) -> None:
         """Unlock a protective stop, operator-confirmed, and restart the control script.
@@ -305,13 +324,7 @@ class UR5Driver:
             raise DriverError("ur5: a dry run cannot recover a protective stop")
         if not unlock_protective_stop(io.receive, io.dashboard, confirm):
             return
-        self._check(io.control.reuploadScript(), "reuploadScript")
-        if not io.control.isProgramRunning():  # reuploadScript is True once sent, run or not
-            raise DriverError(f"ur5: the control script did not restart: {self._controller_state()}")
-        self._apply_tool()
-        with self._lock:
-            self._run = None
-            self._status = MotionStatus(MotionState.IDLE)
+        self._restart_script()
 
     def reconnect(self) -> None:
         """Restore a lost RTDE link; ur_rtde falls back to the series' default rate, so a configured
@@ -320,7 +333,7 @@ class UR5Driver:
         control = self._need_control()
         with self._lock:
             if self._run is not None:
-                self._fail(f"{self._status.kind}: connection lost")
+                self._finish(MotionState.FAILED, f"connection lost: ur5: {self._status.kind}: reconnecting")
             try:
                 ok = control.reconnect()
                 if not io.receive.isConnected() and not io.receive.reconnect():
@@ -335,6 +348,26 @@ class UR5Driver:
             self._apply_tool()
 
     # -- internals --------------------------------------------------------------------------------
+
+    def _read_state(self) -> RobotState:
+        io = self._need_io()
+        return read_robot_state(io.receive, io.control)
+
+    def _restart_script(self) -> None:
+        """After an unlock: the script back, TCP and payload set again, no motion left over."""
+        control = self._need_control()
+        self._check(control.reuploadScript(), "reuploadScript")
+        if not control.isProgramRunning():  # reuploadScript is True once sent, run or not
+            raise DriverError(f"ur5: the control script did not restart: {self._controller_state()}")
+        self._apply_tool()
+        with self._lock:
+            self._run = None
+            self._status = MotionStatus(MotionState.IDLE)
+
+    def _fail_stopped(self, started_s: float) -> None:
+        """End the running motion because the controller stopped: the error starts with why."""
+        why, kind, after_s = self._controller_state(), self._status.kind, self.now_s() - started_s
+        self._finish(MotionState.FAILED, f"{why}: ur5: {kind} stopped after {after_s:.2f} s")
 
     def _apply_tool(self) -> None:
         """TCP and payload from the config, on every (re)connection."""
@@ -360,17 +393,8 @@ class UR5Driver:
             raise DriverError(f"ur5: {command} refused by the controller: {self._controller_state()}")
 
     def _controller_state(self) -> str:
-        receive = self._need_io().receive
-        if receive.isEmergencyStopped():
-            return "emergency stop"
-        if receive.isProtectiveStopped():
-            return "protective stop"
-        control = self._need_io().control
-        if control is not None and not control.isConnected():
-            return "connection lost"
-        if control is not None and not control.isProgramRunning():
-            return "control script not running"
-        return f"safety mode {receive.getSafetyMode()}"
+        io = self._need_io()
+        return describe_controller(io.receive, io.control)
 
     def _refuse_if_busy(self, kind: str) -> None:
         if self._io is None:
@@ -379,9 +403,7 @@ class UR5Driver:
             raise DriverError(f"ur5: cannot start {kind} while {self._status.kind} is running")
 
     def _refuse_if_stopped(self, kind: str) -> None:
-        receive = self._need_io().receive
-        control = self._need_control()
-        if receive.isProtectiveStopped() or receive.isEmergencyStopped() or not control.isProgramRunning():
+        if self.robot_state() is not RobotState.READY:
             raise DriverError(f"ur5: cannot start {kind}: {self._controller_state()}")
 
     def _ask_controller_limits(self, trajectory: JointTrajectory, kind: str) -> None:
@@ -405,7 +427,7 @@ class UR5Driver:
         # A lost link still answers servoJ with True (writes are skipped): check it every cycle.
         if not control.isConnected() or io.receive.isProtectiveStopped() or io.receive.isEmergencyStopped():
             control.waitPeriod(t_start)
-            self._fail(f"{run.kind}: {self._controller_state()} after {run.cycles * period:.2f} s")
+            self._fail_stopped(run.started_s)
             return
         run.cycles += 1
         t_traj = run.cycles * period * scale
@@ -418,7 +440,10 @@ class UR5Driver:
             control.waitPeriod(t_start)
             if not ok:
                 self._stop_arm()
-                self._fail(f"{run.kind}: servoJ refused: {self._controller_state()}")
+                if self._read_state() is not RobotState.READY:
+                    self._fail_stopped(run.started_s)
+                else:
+                    self._fail(f"{run.kind}: servoJ refused: {self._controller_state()}")
             return
         control.waitPeriod(t_start)
         self._settle(run)
@@ -428,7 +453,9 @@ class UR5Driver:
         now = self.now_s()
         if run.settling_since_s is None:
             stop_mps2 = self._config.ur5.servo_stop_deceleration_mps2
-            self._check(self._need_control().servoStop(stop_mps2), "servoStop")
+            if not self._need_control().servoStop(stop_mps2):  # a stop struck while it braked
+                self._fail_stopped(run.started_s)
+                return
             run.settling_since_s = now
         if float(np.max(np.abs(q - np.asarray(run.trajectory.q_end, dtype=float)))) <= SETTLE_TOLERANCE_RAD:
             self._finish(MotionState.SUCCEEDED)
@@ -481,18 +508,8 @@ class UR5Driver:
 
     def _dry_plan(self, trajectory: JointTrajectory, kind: str) -> None:
         assert self._dry is not None
-        period = 1.0 / self._rate_hz
-        duration = trajectory.duration_s / self._config.ur5.speed_scale
-        times = np.arange(0.0, trajectory.duration_s, period * self._config.ur5.speed_scale)
-        samples = np.array([trajectory.sample(float(t))[0] for t in [*times, trajectory.duration_s]])
-        heights = [float((self._T_table_base @ self._kinematics.fk(q))[2, 3]) for q in samples[::10]]
-        speeds = np.abs(np.diff(samples, axis=0)).max(axis=0) / period if len(samples) > 1 else np.zeros(6)
-        for q in samples:
-            self.envelope_monitor.record(q, kind)
-        q_start, q_end = (np.asarray(q, dtype=float) for q in (trajectory.q_start, trajectory.q_end))
-        self._dry.log.append(
-            PlannedMotion(kind, duration, q_start, q_end, min(heights), float(np.max(speeds)), len(samples))
-        )
+        self._dry.plan(trajectory, kind, self._rate_hz, self._config.ur5.speed_scale, self._kinematics,
+                       self._T_table_base, self.envelope_monitor)
         self._run = _Stream(trajectory, kind, self.now_s())
         self._status = MotionStatus(MotionState.RUNNING, kind, self.now_s())
 
@@ -502,8 +519,6 @@ class UR5Driver:
             run = self._run
             if self._dry is None or not isinstance(run, _Stream):
                 return
-            t_traj = (self._dry_clock_s - run.started_s) * self._config.ur5.speed_scale
-            q, _ = run.trajectory.sample(min(t_traj, run.trajectory.duration_s))
-            self._dry.q = np.asarray(q, dtype=float)
-            if t_traj >= run.trajectory.duration_s:
+            t_traj_s = (self._dry_clock_s - run.started_s) * self._config.ur5.speed_scale
+            if self._dry.follow(run.trajectory, t_traj_s):
                 self._finish(MotionState.SUCCEEDED)

@@ -43,6 +43,11 @@ The fake is stricter in a few places the real library would send nonsense and le
 fault: a joint or pose vector that is not six finite numbers, a servo ``time`` or stop deceleration
 that is not positive, raise ``ValueError``.
 
+Faults are scheduled on the controller's clock (``protective_stop_at``, ``lose_connection_at``), with
+what a person or the network does after them: a simulated operator unlocking the stop on the pendant
+(never before the controller's 5 s), the network coming back. ``cancel_pending_faults`` drops those not
+yet happened; the fake rig (:mod:`executive.drivers.fake_ur5`) injects the run's faults this way.
+
 This module is the one to import; the code lives in modules it re-exports from:
 :mod:`~executive.drivers.ur_fake_controller` (the controller, its clock and its faults),
 :mod:`~executive.drivers.ur_fake_interfaces` (the three facades and :data:`USED_METHODS`),

@@ -8,6 +8,8 @@ import it from. Split out of it; the three facades it creates are in
 
 from __future__ import annotations
 
+import heapq
+import itertools
 import re
 import threading
 from collections import Counter
@@ -60,6 +62,9 @@ class Command(NamedTuple):
 
 
 # -- the controller -----------------------------------------------------------------------------------
+
+
+SCRIPT_STOP_DECELERATION_RADPS2 = 3.0  # the controller's own braking when the program stops
 
 
 class FakeURController:
@@ -123,7 +128,9 @@ class FakeURController:
         self._payload_cog_m: list[float] = [0.0, 0.0, 0.0]
         self._safety_mode = SAFETY_MODE_NORMAL
         self._protective_stop_us: int | None = None
-        self._pending_stop: tuple[int, str] | None = None
+        self._pending_stop: tuple[int, str, float | None] | None = None
+        self._events: list[tuple[int, int, bool, Callable[[], None]]] = []  # heap: t_us, seq, cancellable, do
+        self._event_seq = itertools.count()
         self._robot_mode = ROBOT_MODE_RUNNING
         self._script_running = False
         self._network_up = True
@@ -185,20 +192,24 @@ class FakeURController:
 
     # -- faults -----------------------------------------------------------------------------------
 
-    def protective_stop_at(self, t_s: float, reason: str = "injected") -> None:
+    def protective_stop_at(
+        self, t_s: float, reason: str = "injected", *, operator_unlock_after_s: float | None = None
+    ) -> None:
         """A protective stop when the clock reaches ``t_s`` (at once if it already has).
 
         From then on: safety mode 3, ``isProtectiveStopped()``, the arm held where it is, the control
         script stopped (every command answers False); the dashboard unlocks it from 5 s after the stop,
         and ``reuploadScript()`` then brings the script back. Replaces an earlier pending one.
+        ``operator_unlock_after_s``: a simulated operator unlocks it on the pendant this long after the
+        stop (never before the controller allows it, 5 s), as someone checking the cell would.
         """
         with self.lock:
             t_us = round(t_s * 1e6)
             if t_us <= self._now_us:
                 self._pending_stop = None
-                self._protective_stop(reason)
+                self._protective_stop(reason, operator_unlock_after_s)
             else:
-                self._pending_stop = (t_us, reason)
+                self._pending_stop = (t_us, reason, operator_unlock_after_s)
 
     def protective_stop(self, reason: str = "injected") -> None:
         """A protective stop now."""
@@ -239,6 +250,26 @@ class FakeURController:
             self.faults.append((self.t_s, "connection restored"))
             self._network_up = True
 
+    def lose_connection_at(self, t_s: float, *, restore_after_s: float | None = None) -> None:
+        """:meth:`lose_connection` when the clock reaches ``t_s`` (at once if it already has), and
+        :meth:`restore_connection` ``restore_after_s`` after that, when given."""
+
+        def lose() -> None:
+            self.lose_connection()
+            if restore_after_s is not None:
+                self._schedule(self._now_us + round(restore_after_s * 1e6), self.restore_connection)
+
+        with self.lock:
+            self._schedule(round(t_s * 1e6), lose, cancellable=True)
+
+    def cancel_pending_faults(self) -> None:
+        """Drop the protective stop and connection loss still to come (what follows one that already
+        happened, the operator's unlock or the network's return, still comes)."""
+        with self.lock:
+            self._pending_stop = None
+            self._events = [e for e in self._events if not e[2]]
+            heapq.heapify(self._events)
+
     def fail_next(self, method_name: str, times: int = 1) -> None:
         """The next ``times`` calls of the control command ``method_name`` return False (nothing sent)."""
         if method_name not in FakeRTDEControl.FALLIBLE:
@@ -259,6 +290,8 @@ class FakeURController:
             nxt = min(end, self._now_us + self.cycle_us)
             if self._pending_stop is not None:
                 nxt = min(nxt, self._pending_stop[0])
+            if self._events:
+                nxt = min(nxt, self._events[0][0])
             motion = self._motion
             if motion is not None:
                 nxt = min(nxt, motion.t1_us)
@@ -275,19 +308,39 @@ class FakeURController:
                 self.plant.step(dt_s)
             self._now_us = nxt
             if self._pending_stop is not None and self._pending_stop[0] <= nxt:
-                reason = self._pending_stop[1]
+                _, reason, unlock_after_s = self._pending_stop
                 self._pending_stop = None
-                self._protective_stop(reason)
+                self._protective_stop(reason, unlock_after_s)
+            while self._events and self._events[0][0] <= nxt:
+                heapq.heappop(self._events)[3]()
             if until_idle and self._motion is None:
                 return
 
-    def _protective_stop(self, reason: str) -> None:
+    def _protective_stop(self, reason: str, operator_unlock_after_s: float | None = None) -> None:
         if self._safety_mode != SAFETY_MODE_NORMAL:
             return
         self.faults.append((self.t_s, f"protective stop: {reason}"))
         self._safety_mode = SAFETY_MODE_PROTECTIVE_STOP
         self._protective_stop_us = self._now_us
         self._stop_script()
+        if operator_unlock_after_s is not None:
+            after_s = max(operator_unlock_after_s, UNLOCK_DELAY_S)
+            self._schedule(self._now_us + round(after_s * 1e6), self._operator_unlock)
+
+    def _operator_unlock(self) -> None:
+        """The simulated operator unlocks the stop on the pendant (the script stays stopped)."""
+        if self._safety_mode == SAFETY_MODE_PROTECTIVE_STOP:
+            self.faults.append((self.t_s, "protective stop unlocked by the operator"))
+            self._safety_mode = SAFETY_MODE_NORMAL
+            self._protective_stop_us = None
+
+    def _schedule(self, t_us: int, action: Callable[[], None], *, cancellable: bool = False) -> None:
+        """Run ``action`` when the clock reaches ``t_us`` (now if it has); ``cancellable``: a fault still
+        to come, which :meth:`cancel_pending_faults` drops."""
+        if t_us <= self._now_us:
+            action()
+        else:
+            heapq.heappush(self._events, (t_us, next(self._event_seq), cancellable, action))
 
     def _hold_arm(self) -> None:
         self.plant.hold()
@@ -295,9 +348,13 @@ class FakeURController:
         self._q_cmd = self.plant.q()
 
     def _stop_script(self) -> None:
-        """The program ends: the arm stops where it is."""
+        """The program ends: the arm brakes to rest from where it is.
+
+        A protective stop is a category 2 stop (a controlled deceleration along the path), as is the
+        end of a program; an instant hold would be a jolt that flings a held object out of the fingers
+        (seen with injected stops mid-carry)."""
         self._script_running = False
-        self._hold_arm()
+        self._start_brake(SCRIPT_STOP_DECELERATION_RADPS2)
 
     def _start_script(self) -> bool:
         """The uploaded script runs only on a powered arm with released brakes and no stop active."""

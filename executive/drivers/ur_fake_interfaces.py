@@ -51,7 +51,7 @@ USED_METHODS: dict[str, list[str]] = {
     ],
     "RTDEReceiveInterface": [
         "getTimestamp", "getActualQ", "getActualTCPPose", "getSafetyMode", "getSafetyStatusBits",
-        "isProtectiveStopped", "isEmergencyStopped", "isConnected", "reconnect", "disconnect",
+        "getRobotMode", "isProtectiveStopped", "isEmergencyStopped", "isConnected", "reconnect", "disconnect",
     ],
     "DashboardClient": [
         "connect", "disconnect", "polyscopeVersion", "closeSafetyPopup", "unlockProtectiveStop",

@@ -54,26 +54,46 @@ def _camera(
     return RealSenseCamera(camera.width_px, camera.height_px, camera.fps, T_base_camera, camera.serial)
 
 
+def check_perception(config: RunConfig, debug_dir: Path | None = None) -> Matrix4 | None:
+    """What can be checked about the perception before any robot is connected (ConfigError if not
+    usable); returns the calibrated ``T_base_camera``, read once, or None without a file."""
+    real_robot = config.driver == "ur5" and not config.ur5.fake_controller
+    if config.perception == "truth":
+        if real_robot:
+            raise ConfigError("perception: 'truth' needs a simulator; a real UR5 has none (use camera)")
+        if debug_dir is not None:
+            raise ConfigError("perception: debug pictures need camera perception, not 'truth'")
+        return None
+    if real_robot and config.camera.source == "pybullet":
+        raise ConfigError("camera.source: 'pybullet' renders a simulated world; a real UR5 has none "
+                          "(use realsense or recorded)")
+    if config.camera.extrinsics_path is None:
+        if config.camera.source == "realsense":
+            raise ConfigError("camera.extrinsics_path: a RealSense needs the file from `executive calibrate`")
+        return None
+    try:
+        return load_extrinsics(config.camera.extrinsics_path)
+    except FrameError as err:
+        raise ConfigError(f"camera.extrinsics_path: {err}") from None
+
+
 def make_perception(
     config: RunConfig,
     setup: DriverSetup,
     T_table_base: Matrix4,
     goals: tuple[GoalRegion, ...],
     rng: np.random.Generator,
+    T_base_camera: Matrix4 | None,
     debug_dir: Path | None = None,
 ) -> ObjectPerception:
+    """The configured perception; ``T_base_camera`` is what :func:`check_perception` returned."""
     if config.perception == "truth":
         if setup.truth is None:
             raise ConfigError(f"perception: 'truth' needs a simulator; driver {setup.driver.name!r} has none")
-        if debug_dir is not None:
-            raise ConfigError("perception: debug pictures need camera perception, not 'truth'")
         return TruthPerception(setup.truth)
-    T_base_camera = None
-    if config.camera.extrinsics_path is not None:
-        try:
-            T_base_camera = load_extrinsics(config.camera.extrinsics_path)
-        except FrameError as err:
-            raise ConfigError(f"camera.extrinsics_path: {err}") from None
-    source = make_frame_source(config, setup, rng, T_base_camera)
+    try:
+        source = make_frame_source(config, setup, rng, T_base_camera)
+    except FrameError as err:  # e.g. a recording directory without frames
+        raise ConfigError(f"camera: {err}") from None
     on_observation = None if debug_dir is None else debug_writer(debug_dir, config, T_table_base, goals)
     return CameraPerception(source, config, T_table_base, rng, T_base_camera, on_observation)

@@ -15,7 +15,7 @@ import pytest
 
 from executive.config import RunConfig, ScenarioConfig
 from executive.drivers.fake_ur5 import fake_ur5
-from executive.drivers.protocol import Driver, DriverError, MotionState, MotionStatus
+from executive.drivers.protocol import Driver, DriverError, MotionState, MotionStatus, RobotState
 from executive.drivers.pybullet_driver import PyBulletDriver
 from executive.motion.generator import MotionGenerator
 from executive.motion.kinematics import UR5Kinematics
@@ -175,3 +175,27 @@ def test_gripper_closing_on_nothing_succeeds_holding_nothing(driver: Driver) -> 
     driver.start_gripper(False)
     assert _wait(driver, step_s=0.02).state is MotionState.SUCCEEDED
     assert not driver.gripper_holding()
+
+
+def test_robot_state_is_ready_after_connect_and_recover_on_a_ready_robot_changes_nothing(
+    driver: Driver, motion: MotionGenerator
+) -> None:
+    assert driver.robot_state() is RobotState.READY
+    q, t0 = driver.joint_positions(), driver.now_s()
+    assert driver.recover() is RobotState.READY
+    assert driver.robot_state() is RobotState.READY
+    assert driver.motion_status().state is MotionState.IDLE
+    np.testing.assert_allclose(driver.joint_positions(), q, atol=1e-9)
+    assert driver.now_s() == pytest.approx(t0, abs=CLOCK_TOLERANCE_S)
+    driver.start_trajectory(_small_move(driver, motion))
+    driver.advance(0.1)
+    assert driver.robot_state() is RobotState.READY  # a running motion is not a stop
+    assert driver.motion_status().state is MotionState.RUNNING
+    assert _wait(driver).state is MotionState.SUCCEEDED
+
+
+def test_robot_state_before_connect_is_disconnected() -> None:
+    for case in DRIVER_CASES:
+        d = case.make()
+        assert d.robot_state() is RobotState.DISCONNECTED
+        assert d.recover() is RobotState.DISCONNECTED
