@@ -1,7 +1,8 @@
 """Run every benchmark and rewrite the figures section of docs/benchmarks.md.
 
 Each benchmark runs as a subprocess (this Python, the repository root as working directory) with
-``--json OUT/<name>.json`` (the sweep: ``--out OUT/bench``, its summary.json copied to OUT/bench.json);
+``--json OUT/<name>.json`` (the sweep: ``--out OUT/bench``, its summary.json copied to OUT/bench.json;
+the fault matrix: also ``--out OUT/faults`` for its resumable faults.jsonl);
 its stdout becomes its section. The generated region of the docs file lies between the markers
 ``<!-- figures:begin -->`` and ``<!-- figures:end -->``; nothing outside them is touched. The region is a
 header line (machine, date, commit) and one ``### <name>: <title>`` section per benchmark with its exact
@@ -12,9 +13,10 @@ stderr tail is printed and the exit status is 1 once the others are written.
 Usage: python benchmarks/run_all.py [--out out/benchmarks] [--only NAME[,NAME]] [--quick]
            [--docs docs/benchmarks.md] [--dry-run] [--resume]
 Names: bench, compare_methods, decision_latency, push_fidelity, episode_speed, perception,
-control_cycle. Takes about 45 min in full.
+control_cycle, faults. Takes about 70 min in full (the fault matrix about 25 of them).
 ``--quick`` runs every script with small arguments (a smoke test; the region then says so).
-``--resume`` lets the sweep reuse OUT/bench/episodes.jsonl instead of starting it afresh.
+``--resume`` lets the sweep and the fault matrix reuse their records (OUT/bench/episodes.jsonl,
+OUT/faults/faults.jsonl) instead of starting them afresh.
 The commit recorded is ``git rev-parse --short HEAD`` (+dirty if ``git status --porcelain`` lists
 anything), or the environment variable EXECUTIVE_BENCH_COMMIT if set.
 """
@@ -53,12 +55,15 @@ class Benchmark:
     script: str | None  # path from the repository root; None: the `executive bench` sweep
     full: tuple[str, ...]
     quick: tuple[str, ...]
+    records: str | None = None
+    """Its resumable records in OUT/<name>/ (passed as ``--out OUT/<name>`` to a script), deleted
+    before it runs unless ``--resume``."""
 
 
 BENCHMARKS: tuple[Benchmark, ...] = (
     Benchmark("bench", "the paper's experiment as a sweep (`executive bench`)", None,
               ("--objects", "3-10", "--seeds", "10", "--jobs", "2"),
-              ("--objects", "3", "--seeds", "1", "--jobs", "2")),
+              ("--objects", "3", "--seeds", "1", "--jobs", "2"), records="episodes.jsonl"),
     Benchmark("compare_methods", "Push+Pick&Place vs Pick&Place robot time", "benchmarks/compare_methods.py",
               ("--objects", "4,6,8,10", "--seeds", "1-5", "--jobs", "2"),
               ("--objects", "3", "--seeds", "1", "--jobs", "2")),
@@ -76,6 +81,9 @@ BENCHMARKS: tuple[Benchmark, ...] = (
               ("--scenes", "6", "--noise", "none")),
     Benchmark("control_cycle", "UR5 control-cycle compute on the fake controller",
               "benchmarks/control_cycle.py", (), ("--rate", "125")),
+    Benchmark("faults", "fault matrix: recovery from injected faults", "benchmarks/faults.py",
+              ("--kinds", "all", "--objects", "4,8", "--seeds", "1-10", "--workers", "2"),
+              ("--quick", "--workers", "2"), records="faults.jsonl"),
 )
 BY_NAME = {b.name: b for b in BENCHMARKS}
 
@@ -264,6 +272,8 @@ def command(bench: Benchmark, out: str, quick: bool) -> list[str]:
     args = list(bench.quick if quick else bench.full)
     if bench.script is None:
         return ["-m", "executive.cli", "bench", *args, "--out", f"{out}/{bench.name}"]
+    if bench.records is not None:
+        args += ["--out", f"{out}/{bench.name}"]
     return [bench.script, *args, "--json", f"{out}/{bench.name}.json"]
 
 
@@ -327,7 +337,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser.add_argument("--docs", type=Path, default=ROOT / "docs" / "benchmarks.md")
     parser.add_argument("--dry-run", action="store_true", help="print the region instead of writing it")
     parser.add_argument("--resume", action="store_true",
-                        help="let the sweep reuse OUT/bench/episodes.jsonl (default: start it afresh)")
+                        help="let the sweep and the fault matrix reuse their records in OUT/bench and "
+                        "OUT/faults (default: start them afresh)")
     args = parser.parse_args(argv)
     names: list[str] = args.only or list(BY_NAME)
     try:
@@ -350,8 +361,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         bench = BY_NAME[name]
         argv_b = command(bench, out, args.quick)
         shown = shlex.join(["python", *argv_b])
-        if bench.script is None and not args.resume:
-            (out_dir / bench.name / "episodes.jsonl").unlink(missing_ok=True)
+        if bench.records is not None and not args.resume:
+            (out_dir / bench.name / bench.records).unlink(missing_ok=True)
         print(f"run_all: {name}: {shown}", file=sys.stderr, flush=True)
         result = run_benchmark(argv_b, env)
         print(f"run_all: {name}: exit {result.returncode} after {result.wall_s:.0f} s", file=sys.stderr)

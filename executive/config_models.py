@@ -395,7 +395,7 @@ class RecoveryConfig(_Strict):
     )
     recover_retry_period_s: float = Field(1.0, gt=0, description="between attempts to resume the robot")
     push_deviation_m: float = Field(
-        0.03, gt=0, description="an object this far from the push's prediction counts as a surprise: "
+        0.04, gt=0, description="an object this far from the push's prediction counts as a surprise: "
         "recorded as a recovery, then the tree replans from the fresh perception (not an error)",
     )
     injected_clear_s: float = Field(

@@ -113,6 +113,8 @@ def run_episode(
             faults=faults,
             stop=stop if stop is not None else threading.Event(),
         )
+        # The blackboard is process-global: a sweep's worker runs many episodes, none may see another's.
+        py_trees.blackboard.Blackboard.storage.clear()
         tree = py_trees.trees.BehaviourTree(root)
         tree.setup(context=context)
         reported = 0

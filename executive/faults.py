@@ -7,7 +7,7 @@ Each kind has one *opportunity* where it may fire, drawn once per opportunity wi
 kind                   opportunity (where it fires)
 =====================  ==========================================================================
 grasp-slip             each grasp that caught an object: it slips out of the fingers on the lift
-push-nudge             each push line that ends: one object is nudged 3-6 cm off the prediction
+push-nudge             each push line that ends: one object is nudged 5-8 cm off the prediction
 perception-dropout     each perception: one object is missing from the frame
 ik-failure             each IK solve for a chosen action's keyframe: no solution
 protective-stop        each trajectory: the controller stops the arm part-way (operator unlocks)

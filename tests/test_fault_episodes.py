@@ -63,3 +63,16 @@ def test_the_real_ur5_driver_resumes_after_the_fake_controllers_fault(kind: str)
     assert [f["kind"] for f in summary["faults_injected"]] == [kind]
     assert_clean_and_sorted(summary)
     assert [r["branch"] for r in summary["recoveries"]].count("resume-after-stop") == 1
+
+
+def test_an_episode_starts_from_an_empty_blackboard() -> None:
+    """A sweep's worker runs many episodes in one process: one's give-ups must not leak into the next."""
+    import py_trees
+
+    from executive.behaviours import EXCLUDED_KEY, UNREACHABLE_KEY
+
+    py_trees.blackboard.Blackboard.set(UNREACHABLE_KEY, frozenset({0, 1, 2}))
+    py_trees.blackboard.Blackboard.set(EXCLUDED_KEY, frozenset({("pick", 0)}))
+    config = load_config(None, {"seed": 2, "scenario.n_objects": 3, "perception": "truth"})
+    summary = run_episode(config).summary
+    assert summary["outcome"] == "sorted" and summary["unreachable_objects"] == []

@@ -248,3 +248,28 @@ def test_a_stop_mid_carry_finishes_the_place_before_anything_else() -> None:
     resumed = ep.driver.started_kinds[6:]
     assert resumed == ["to preplace", "linear down to place", "gripper open", "linear up from place", "home"]
     assert ep.perception.calls == 2  # the place finished, then a fresh view finds the table sorted
+
+
+def test_failed_actions_get_another_chance_when_nothing_else_is_left() -> None:
+    blue_only = (SORTED[0], START[1])
+    nothing_else = PlanningError("no feasible action for misplaced objects (1,)")
+    plans = [unreachable_pick_plan(), nothing_else, nothing_else, pick_plan()]
+    ep = Episode("push_pick.yaml", [blue_only, blue_only, blue_only, SORTED], plans, "greedy")
+    assert ep.run() is Status.SUCCESS
+    assert branches(ep) == ["next-best-action", "replan", "retry-excluded"]
+    assert ep.driver.started_kinds == [*PICK_KINDS, "home"]  # the pick that failed, planned again
+    assert ep.planner.excluded[2] == frozenset({("pick", 1)}) and ep.planner.excluded[3] == frozenset()
+    assert ep.context.log.abort_reason is None
+
+
+def test_retrying_failed_actions_is_bounded_until_an_action_succeeds() -> None:
+    blue_only = (SORTED[0], START[1])
+    nothing_else = PlanningError("the pick of object 1 is excluded after failures")
+    # each round: the pick fails before moving, no next-best, replan finds nothing, retry the pick
+    plans = [unreachable_pick_plan(), nothing_else, nothing_else] * 3
+    ep = Episode("pick.yaml", [blue_only], plans, "pick-only")
+    assert ep.run(max_ticks=400) is Status.FAILURE
+    assert branches(ep) == ["next-best-action", "replan", "retry-excluded"] * 2 + [
+        "next-best-action", "replan", "objects-unreachable"
+    ]
+    assert ep.context.log.abort_reason == "objects-given-up"

@@ -17,7 +17,13 @@ import pytest
 from executive.config import GoalPlacement, ObjectPlacement, RunConfig, ScenarioConfig
 from executive.drivers.protocol import DriverError, MotionState, MotionStatus, RobotState
 from executive.drivers.pybullet_driver import PyBulletDriver
-from executive.drivers.sim_faults import ERROR_PREFIX, KNOCK_EDGE_GAP_RANGE_M, NUDGE_EDGE_MARGIN_M
+from executive.drivers.sim_faults import (
+    ERROR_PREFIX,
+    KNOCK_EDGE_GAP_RANGE_M,
+    KNOCK_MAX_EDGE_GAP_M,
+    NUDGE_EDGE_MARGIN_M,
+)
+from executive.drivers.ur_fake_constants import UNLOCK_DELAY_S
 from executive.faults import FaultInjector, FaultSpec
 from executive.geometry import Matrix4, frame_from_axes, invert, make_transform
 from executive.motion.generator import MotionGenerator
@@ -154,7 +160,7 @@ def test_grasp_slip_leaves_the_object_standing_and_the_fingers_meet(
     assert cell.driver.gripper_holding()
 
 
-def test_a_push_nudges_the_object_it_moved_3_to_6_cm_to_a_free_spot_on_the_table(
+def test_a_push_nudges_the_object_it_moved_5_to_8_cm_to_a_free_spot_on_the_table(
     cells: list[Cell], motion: MotionGenerator
 ) -> None:
     cell = _cell(cells, motion, _config((0.45, 0.1), (0.75, -0.4)), _faults(push_nudge=1.0))
@@ -168,7 +174,7 @@ def test_a_push_nudges_the_object_it_moved_3_to_6_cm_to_a_free_spot_on_the_table
     [fault] = cell.faults.injected
     assert fault.kind == "push-nudge" and fault.detail.startswith("object 0 nudged")  # the pushed one
     start, end = _points(fault.detail)
-    assert 0.03 - 1e-3 <= float(np.linalg.norm(end - start)) <= 0.06 + 1e-3
+    assert 0.05 - 1e-3 <= float(np.linalg.norm(end - start)) <= 0.08 + 1e-3
     assert start[0] > 0.55  # where the push had carried it, ahead of the pusher
     cell.driver.advance(0.5)
     np.testing.assert_allclose(cell.xy(0), end, atol=0.002)  # it stays where it was put, standing
@@ -216,7 +222,8 @@ def test_going_home_knocks_an_object_to_a_side_edge_where_it_can_still_be_picked
         oid = int(fault.detail.split()[1])
         x, y = cell.xy(oid)
         gap_m = min(y_max - y, y - y_min) - radius
-        assert KNOCK_EDGE_GAP_RANGE_M[0] - 1e-3 <= gap_m <= KNOCK_EDGE_GAP_RANGE_M[1] + 1e-3
+        # by the edge, as close as the camera still sees the whole top
+        assert KNOCK_EDGE_GAP_RANGE_M[0] - 1e-3 <= gap_m <= KNOCK_MAX_EDGE_GAP_M + 1e-3
         assert x_lo <= x <= x_hi
         others = [cell.xy(j) for j in range(4) if j != oid]
         assert min(float(np.linalg.norm(o - (x, y))) for o in others) >= FINGERS.reach_m(radius) - 1e-3
@@ -259,7 +266,8 @@ def test_a_motion_fault_stops_and_holds_the_arm_until_it_clears_and_recover_is_c
     d.cancel()  # a no-op
     assert d.motion_status() == status
     assert d.recover() is stopped  # not yet
-    clears_at_s = fault.t_s + cell.config.recovery.injected_clear_s
+    clear_s = cell.config.recovery.injected_clear_s
+    clears_at_s = fault.t_s + (max(clear_s, UNLOCK_DELAY_S) if kind == "protective-stop" else clear_s)
     d.advance(clears_at_s - d.now_s() - 0.1)
     assert d.recover() is stopped
     d.advance(0.2)
@@ -284,12 +292,13 @@ def test_recover_on_a_ready_robot_is_a_no_op(cells: list[Cell], motion: MotionGe
 
 def _episode_like(cell: Cell) -> None:
     """Home, push and a grasp attempt: every driver fault kind's opportunity, twice the motion ones."""
+    wait_s = max(cell.config.recovery.injected_clear_s, UNLOCK_DELAY_S) + 0.1  # any stop has cleared
     cell.run(cell.small_move("home"), "home")
     cell.driver.recover()
-    cell.driver.advance(cell.config.recovery.injected_clear_s + 0.1)
+    cell.driver.advance(wait_s)
     cell.driver.recover()
     cell.run(cell.small_move("push", -1.0), "push")
-    cell.driver.advance(cell.config.recovery.injected_clear_s + 0.1)
+    cell.driver.advance(wait_s)
     cell.driver.recover()
     cell.gripper(close=True)
     cell.run(cell.small_move("linear up"), "linear up")

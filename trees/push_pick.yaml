@@ -180,6 +180,14 @@ root:
                                 - MarkActionFailed
                                 - LiftClear
                       - Home
+                  - type: Sequence     # failed actions are not banned for good: an IK failure or a
+                    name: Retry Failed Actions   # slip is rarely the action's own fault
+                    children:
+                      - PlanningFailed
+                      - ExcludedToRetry
+                      - type: Recovery
+                        params: {branch: retry-excluded}
+                        child: RetryExcluded
                   - type: Sequence
                     name: Mark Unreachable Objects
                     children:

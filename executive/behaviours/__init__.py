@@ -35,7 +35,14 @@ from executive.behaviours.motion import (
 )
 from executive.behaviours.perceive import AcceptLostObjects, LastPushAsPredicted, ObjectsMissing, Perceive
 from executive.behaviours.pick_place import PickAndPlace, PlaceHeldObject
-from executive.behaviours.plan import FOCUS_KINDS, PLANNER_NAMES, MarkActionFailed, Plan
+from executive.behaviours.plan import (
+    FOCUS_KINDS,
+    PLANNER_NAMES,
+    ExcludedToRetry,
+    MarkActionFailed,
+    Plan,
+    RetryExcluded,
+)
 from executive.behaviours.recovery import (
     ABORT_REASONS,
     FAILURE_KINDS,
@@ -74,6 +81,7 @@ __all__ = [
     "AllSorted",
     "Approach",
     "ContextBehaviour",
+    "ExcludedToRetry",
     "ExecutionFailure",
     "FailedBeforeMoving",
     "GripperStep",
@@ -98,6 +106,7 @@ __all__ = [
     "Push",
     "Recovery",
     "Retract",
+    "RetryExcluded",
     "RobotReady",
     "Step",
     "StepBudgetLeft",

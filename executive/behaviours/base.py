@@ -23,6 +23,7 @@ WORLD_KEY = "/perception/world"  # WorldState: those objects and the context's g
 UNMATCHED_KEY = "/perception/unmatched"  # tuple[str, ...]: clusters the latest perception could not explain
 PLAN_KEY = "/planning/plan"  # Plan: the action the executive is about to (or does) execute
 EXCLUDED_KEY = "/planning/excluded"  # frozenset[ActionKey]: failed actions, not to be planned again yet
+RETRIES_KEY = "/planning/exclusion_retries"  # (last successful action index, retries since): RetryExcluded
 PLANNING_FAILURE_KEY = "/planning/failure"  # str: why the last Plan found nothing (unset after a plan)
 FAILURE_KEY = "/execution/failure"  # ExecutionFailure: the latest action failure, for recovery routing
 EXPECTED_KEY = "/perception/expected_counts"  # dict[Colour, int]: objects of each colour known to exist

@@ -10,11 +10,12 @@ from executive.behaviours.base import (
     EXCLUDED_KEY,
     PLAN_KEY,
     PLANNING_FAILURE_KEY,
+    RETRIES_KEY,
     UNREACHABLE_KEY,
     WORLD_KEY,
     ContextBehaviour,
 )
-from executive.planning.actions import ActionKey, Planner, PlanningError, action_key
+from executive.planning.actions import ActionKey, Planner, PlanningError
 from executive.world import WorldState
 
 PLANNER_NAMES = ("greedy", "pick-only")
@@ -98,26 +99,80 @@ class Plan(ContextBehaviour):
 
 
 class MarkActionFailed(ContextBehaviour):
-    """Recovery: exclude the plan's action from planning until another action succeeds.
+    """Recovery: exclude the last planned action from planning until another action succeeds.
 
     Without it a deterministic planner proposes the same failing action on the next step, forever.
+    The action is the log's last planned one, not the blackboard's plan: a recovery plan that found
+    nothing (a regrasp's push) leaves no plan, but the pick before it still failed.
     """
 
     def __init__(self, name: str | None = None) -> None:
         super().__init__(name or "Mark Action Failed")
-        self._register(PLAN_KEY, Access.READ)
         self._register(EXCLUDED_KEY, Access.WRITE)
 
     def update(self) -> Status:
-        plan = self.read_plan()
-        if plan is None:
-            self.feedback_message = "no plan: nothing to exclude"
+        actions = self.context.log.actions
+        if not actions:
+            self.feedback_message = "nothing planned yet: nothing to exclude"
             return Status.SUCCESS
-        key = action_key(plan.chosen.action)
+        key: ActionKey = (actions[-1].kind, actions[-1].object_id)
         excluded = cast("frozenset[ActionKey]", self._read(EXCLUDED_KEY) or frozenset())
         if key in excluded:
             self.feedback_message = f"{key[0]} of object {key[1]} already excluded"
             return Status.SUCCESS
         self._blackboard.set(EXCLUDED_KEY, excluded | {key})
         self.feedback_message = f"excluded {key[0]} of object {key[1]} until an action succeeds"
+        return Status.SUCCESS
+
+
+def _retries(behaviour: ContextBehaviour) -> tuple[int, int]:
+    """(index of the last successful action, exclusion retries since it)."""
+    last_success = max((a.index for a in behaviour.context.log.actions if a.failure is None), default=0)
+    since, count = cast("tuple[int, int]", behaviour._read(RETRIES_KEY) or (last_success, 0))
+    return last_success, count if since == last_success else 0
+
+
+class ExcludedToRetry(ContextBehaviour):
+    """SUCCESS when actions were excluded after failing and may get another chance.
+
+    An injected IK failure or a slipped grasp is rarely the action's own fault; excluding it until
+    another action succeeds must not strand the last object for good. Bounded: at most
+    ``max_retries`` times until an action succeeds; after that the objects are marked unreachable.
+    """
+
+    def __init__(self, name: str | None = None, max_retries: int = 2) -> None:
+        super().__init__(name or "Failed Actions To Retry?")
+        if max_retries < 1:
+            raise ValueError(f"{self.name}: max_retries must be >= 1, got {max_retries}")
+        self.max_retries = max_retries
+        self._register(EXCLUDED_KEY, Access.READ)
+        self._register(RETRIES_KEY, Access.READ)
+
+    def update(self) -> Status:
+        excluded = cast("frozenset[ActionKey]", self._read(EXCLUDED_KEY) or frozenset())
+        if not excluded:
+            self.feedback_message = "nothing excluded"
+            return Status.FAILURE
+        _, count = _retries(self)
+        if count >= self.max_retries:
+            self.feedback_message = f"retried {count} times since the last success: giving up on them"
+            return Status.FAILURE
+        self.feedback_message = f"{sorted(excluded)} may be retried ({count + 1} of {self.max_retries})"
+        return Status.SUCCESS
+
+
+class RetryExcluded(ContextBehaviour):
+    """Recovery: clear the exclusions, so the next plan may choose the failed actions again."""
+
+    def __init__(self, name: str | None = None) -> None:
+        super().__init__(name or "Retry Excluded Actions")
+        self._register(EXCLUDED_KEY, Access.WRITE)
+        self._register(RETRIES_KEY, Access.WRITE)
+
+    def update(self) -> Status:
+        last_success, count = _retries(self)
+        excluded = cast("frozenset[ActionKey]", self._read(EXCLUDED_KEY) or frozenset())
+        self._blackboard.set(EXCLUDED_KEY, frozenset())
+        self._blackboard.set(RETRIES_KEY, (last_success, count + 1))
+        self.feedback_message = f"retrying {sorted(excluded)} on the next plan"
         return Status.SUCCESS

@@ -4,7 +4,8 @@ purpose, and the simulated controller's stops.
 :class:`SimFaults` acts on one PyBullet world (the PyBullet driver's own, or the fake UR controller's
 arm) at the opportunities its owner reports: a trajectory starting, a trajectory ending, a gripper
 command. :class:`SimController` is the PyBullet driver's safety state: an injected protective stop or
-lost link holds the arm until it clears ``recovery.injected_clear_s`` later and ``recover()`` is called.
+lost link holds the arm until it clears ``recovery.injected_clear_s`` later (a protective stop at least
+5 s, the controller's unlock delay) and ``recover()`` is called.
 :func:`draw_motion_fault` is the one draw both use (the fake UR rig schedules the result on its
 controller instead).
 
@@ -25,10 +26,13 @@ import pybullet as p
 
 from executive.config import RunConfig
 from executive.drivers.protocol import MotionState, RobotState
+from executive.drivers.ur_fake_constants import UNLOCK_DELAY_S
 from executive.faults import FaultInjector
 from executive.geometry import Matrix4, invert, make_transform
 from executive.motion.kinematics import UR5Kinematics
 from executive.motion.trajectory import TrajectoryError
+from executive.perception.frames import CameraIntrinsics
+from executive.perception.pybullet_camera import T_world_camera
 from executive.planning.grasp import FINGERS
 from executive.scenario import T_table_base
 
@@ -37,11 +41,14 @@ if TYPE_CHECKING:
 
 STOP_FRACTION_RANGE = (0.2, 0.8)
 """A motion fault strikes at this fraction of its trajectory's duration (uniform)."""
-NUDGE_DISTANCE_RANGE_M = (0.03, 0.06)
+NUDGE_DISTANCE_RANGE_M = (0.05, 0.08)
 NUDGE_EDGE_MARGIN_M = 0.04
 """A nudged object's edge stays this far inside every table edge."""
 KNOCK_EDGE_GAP_RANGE_M = (0.01, 0.03)
-"""A knocked object's edge ends this far from the table's side edge."""
+"""A knocked object's edge ends this far from the table's side edge, or the nearest the camera sees:"""
+KNOCK_GAP_STEP_M = 0.01
+KNOCK_MAX_EDGE_GAP_M = 0.12
+KNOCK_VIEW_MARGIN_PX = 8
 KNOCK_MAX_REACH_M = 0.78
 """Horizontal distance from base_link beyond which an overhead grasp has no IK (0.79 m, measured)."""
 PLACE_ATTEMPTS = 8
@@ -113,7 +120,11 @@ class SimController:
             return None
         self._pending = None
         self.state = STATE_OF[strike.kind]
-        self._clears_at_s = now_s + self._clear_after_s
+        # As on the UR (and its fake): a protective stop cannot be unlocked within 5 s of it.
+        clear_s = self._clear_after_s
+        if strike.kind == "protective-stop":
+            clear_s = max(clear_s, UNLOCK_DELAY_S)
+        self._clears_at_s = now_s + clear_s
         what = "the controller stopped the arm" if strike.kind == "protective-stop" else "the link dropped"
         self._faults.record(
             now_s, strike.kind,
@@ -201,7 +212,7 @@ class SimFaults:
         self._slipped = None
 
     def _nudge(self, before: dict[int, tuple[float, float]], now_s: float) -> None:
-        """One object the push moved (the most moved; else the one nearest the tool) goes 3-6 cm further
+        """One object the push moved (the most moved; else the one nearest the tool) goes 5-8 cm further
         in a random direction, to a free spot well inside the table."""
         after = self._positions()
         standing = self._standing()
@@ -243,18 +254,42 @@ class SimFaults:
                 return
 
     def _knock_spots(self, rng: np.random.Generator) -> Iterator[tuple[tuple[float, float], str]]:
+        """Spots by a side edge, as close to it as the cell's camera still sees the whole top: an object
+        knocked out of view would be reported lost, which is another fault (perception-dropout's)."""
         _, _, y_min, y_max = self._config.table.bounds()
         x_lo, x_hi, _, _ = self._config.scenario.object_area.bounds()
         bx, by, _ = self._config.mounting.p_table_base_m
         for _ in range(PLACE_ATTEMPTS):
             side = "+y" if rng.random() < 0.5 else "-y"
+            x_u = float(rng.uniform())
             gap_m = self._radius + float(rng.uniform(*KNOCK_EDGE_GAP_RANGE_M))
-            y = y_max - gap_m if side == "+y" else y_min + gap_m
-            reach_x = KNOCK_MAX_REACH_M**2 - (y - by) ** 2
-            x_top = min(x_hi, bx + math.sqrt(reach_x)) if reach_x > 0 else -math.inf
-            if x_top <= x_lo:
-                continue
-            yield (float(rng.uniform(x_lo, x_top)), y), side
+            while gap_m <= self._radius + KNOCK_MAX_EDGE_GAP_M:
+                y = y_max - gap_m if side == "+y" else y_min + gap_m
+                reach_x = KNOCK_MAX_REACH_M**2 - (y - by) ** 2
+                x_top = min(x_hi, bx + math.sqrt(reach_x)) if reach_x > 0 else -math.inf
+                xy = (x_lo + x_u * (x_top - x_lo), y)
+                if x_top > x_lo and self._camera_sees(xy):
+                    yield xy, side
+                    break
+                gap_m += KNOCK_GAP_STEP_M
+
+    def _camera_sees(self, xy: tuple[float, float]) -> bool:
+        """The configured camera's image holds the object's whole top, with a margin."""
+        camera = self._config.camera
+        K = CameraIntrinsics.from_vertical_fov(camera.width_px, camera.height_px, camera.vertical_fov_deg)
+        T_camera_table = invert(T_world_camera(camera.p_table_eye_m, camera.p_table_target_m))
+        z_m = self._config.object_spec.height_m
+        r_m = self._radius
+        for a in np.linspace(0.0, 2.0 * math.pi, 12, endpoint=False):
+            p_table = np.array([xy[0] + r_m * math.cos(a), xy[1] + r_m * math.sin(a), z_m, 1.0])
+            x, y, z = (T_camera_table @ p_table)[:3]
+            if z <= 0:
+                return False
+            u, v = K.fx_px * x / z + K.cx_px, K.fy_px * y / z + K.cy_px
+            m = KNOCK_VIEW_MARGIN_PX
+            if not (m <= u <= camera.width_px - m and m <= v <= camera.height_px - m):
+                return False
+        return True
 
     # -- geometry -------------------------------------------------------------------------------
 
