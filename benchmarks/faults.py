@@ -29,20 +29,18 @@ from __future__ import annotations
 
 import argparse
 import json
-import multiprocessing
 import statistics
 import sys
 import time
 import traceback
 from collections import Counter
 from collections.abc import Callable, Generator, Iterable, Mapping, Sequence
-from concurrent.futures import ProcessPoolExecutor, as_completed
 from contextlib import closing
 from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Any, TextIO
 
-from executive.bench import parse_counts
+from executive.bench import counts_arg, isolated_executor, pooled
 from executive.config import ConfigError, load_config
 from executive.faults import FAULT_KINDS, FaultSpecError, parse_fault
 
@@ -150,23 +148,14 @@ PRELOAD = ("executive.episode", "executive.drivers.pybullet_driver", "executive.
 
 
 def isolated_pool(workers: int) -> Backend:
-    """executive.bench.process_pool's contract, with one fresh process per episode (``max_tasks_per_child``
-    1, forked from a forkserver that has imported PRELOAD): an episode sees nothing of the ones before it."""
+    """executive.bench.process_pool's contract, with one fresh process per episode (forked from a
+    forkserver that has imported PRELOAD): an episode sees nothing of the ones before it."""
 
     def run(todo: Sequence[FaultKey], config_path: str | None,
             runner: Runner) -> Generator[tuple[FaultKey, Record], None, None]:
-        context = multiprocessing.get_context("forkserver")
-        context.set_forkserver_preload(list(PRELOAD))
-        pool = ProcessPoolExecutor(max_workers=max(1, workers), mp_context=context, max_tasks_per_child=1)
-        try:
-            futures = {pool.submit(runner, key, config_path): key for key in todo}
-            for future in as_completed(futures):
-                yield futures[future], future.result()
-        finally:
-            pool.shutdown(wait=True, cancel_futures=True)  # on an error, only running episodes finish
+        yield from pooled(lambda: isolated_executor(workers, PRELOAD), todo, config_path, runner)
 
     return run
-
 
 
 def read_records(path: Path) -> dict[FaultKey, Record]:
@@ -434,13 +423,6 @@ def _probability(text: str) -> tuple[str, float]:
     return spec.kind, spec.probability
 
 
-def _counts(text: str) -> list[int]:
-    try:
-        return parse_counts(text)
-    except ValueError as err:
-        raise argparse.ArgumentTypeError(str(err)) from None
-
-
 def _workers(text: str) -> int:
     try:
         value = int(text)
@@ -455,8 +437,8 @@ def parse_args(argv: Sequence[str] | None = None) -> argparse.Namespace:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0] if __doc__ else None)
     parser.add_argument("--kinds", type=_kinds,
                         help=f"'all' (default) or a comma list of: {', '.join(FAULT_KINDS)}")
-    parser.add_argument("--objects", type=_counts, help="object counts (default 4,8)")
-    parser.add_argument("--seeds", type=_counts, help="seeds (default 1-10)")
+    parser.add_argument("--objects", type=counts_arg, help="object counts (default 4,8)")
+    parser.add_argument("--seeds", type=counts_arg, help="seeds (default 1-10)")
     parser.add_argument("--method", choices=allowed_values("method"), default="push-pick")
     parser.add_argument("--probability", type=_probability, action="append", default=[], metavar="KIND=P",
                         help="per-opportunity probability of one kind (repeatable; defaults printed)")

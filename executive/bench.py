@@ -11,8 +11,10 @@ compares robot time.
 
 from __future__ import annotations
 
+import argparse
 import hashlib
 import json
+import multiprocessing
 import statistics
 import sys
 from collections.abc import Callable, Generator, Iterable, Sequence
@@ -20,7 +22,7 @@ from concurrent.futures import ProcessPoolExecutor, as_completed
 from contextlib import closing
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, TextIO
+from typing import Any, TextIO, TypeVar
 
 from executive.config import load_config
 
@@ -48,6 +50,14 @@ def parse_counts(text: str) -> list[int]:
             raise ValueError(f"{part!r}: counts must be >= 1 and ranges increasing")
         values.update(range(first, last + 1))
     return sorted(values)
+
+
+def counts_arg(text: str) -> list[int]:
+    """:func:`parse_counts` as an argparse ``type=`` (its error becomes the usage error)."""
+    try:
+        return parse_counts(text)
+    except ValueError as err:
+        raise argparse.ArgumentTypeError(str(err)) from None
 
 
 def scene_digest(objects: Iterable[dict[str, Any]]) -> str:
@@ -96,6 +106,7 @@ class BackendError(Exception):
     """A backend could not start, before any of its episodes ran (e.g. no Ray cluster at an address)."""
 
 
+K = TypeVar("K")
 Record = dict[str, Any]
 Runner = Callable[[EpisodeKey, str | None], Record]
 Results = Generator[tuple[EpisodeKey, Record], None, None]
@@ -110,15 +121,33 @@ def process_pool(jobs: int) -> Backend:
     """The local backend: ``jobs`` worker processes on this machine."""
 
     def run(todo: Sequence[EpisodeKey], config_path: str | None, runner: Runner) -> Results:
-        pool = ProcessPoolExecutor(max_workers=max(1, jobs))
-        try:
-            futures = {pool.submit(runner, key, config_path): key for key in todo}
-            for future in as_completed(futures):
-                yield futures[future], future.result()
-        finally:
-            pool.shutdown(wait=True, cancel_futures=True)  # on an error, only running episodes finish
+        yield from pooled(lambda: ProcessPoolExecutor(max_workers=max(1, jobs)), todo, config_path, runner)
 
     return run
+
+
+def isolated_executor(workers: int, preload: Sequence[str]) -> ProcessPoolExecutor:
+    """Worker processes that each run one episode, forked from a forkserver that has imported
+    ``preload``: an episode sees nothing a previous one left in its process (imports aside)."""
+    context = multiprocessing.get_context("forkserver")
+    context.set_forkserver_preload(list(preload))
+    return ProcessPoolExecutor(max_workers=max(1, workers), mp_context=context, max_tasks_per_child=1)
+
+
+def pooled(
+    make_pool: Callable[[], ProcessPoolExecutor],
+    todo: Sequence[K],
+    config_path: str | None,
+    runner: Callable[[K, str | None], Record],
+) -> Generator[tuple[K, Record], None, None]:
+    """Run ``runner(key, config_path)`` for every key in a pool, yielding each record as it ends."""
+    pool = make_pool()
+    try:
+        futures = {pool.submit(runner, key, config_path): key for key in todo}
+        for future in as_completed(futures):
+            yield futures[future], future.result()
+    finally:
+        pool.shutdown(wait=True, cancel_futures=True)  # on an error, only running episodes finish
 
 
 def sweep(

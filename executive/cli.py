@@ -21,18 +21,14 @@ from typing import Any, NoReturn
 from executive.config import ConfigError, RunConfig, load_config
 from executive.faults import FAULT_KINDS, FaultSpec, FaultSpecError, parse_fault
 from executive.report import ActionRecord
+from executive.summary_text import one_line, print_summary
 
 EXIT_INVALID_INPUT = 2
-MAX_LISTED_EVENTS = 20  # recoveries / injected faults printed one per line; the rest are in --json
-
-
-def _one_line(text: str) -> str:
-    return " ".join(str(text).split())
 
 
 def _invalid(message: str) -> int:
     """Report invalid input: one line on stderr, exit code 2."""
-    print(_one_line(message), file=sys.stderr)
+    print(one_line(message), file=sys.stderr)
     return EXIT_INVALID_INPUT
 
 
@@ -40,7 +36,7 @@ class _Parser(argparse.ArgumentParser):
     """Argument errors: one line (no usage dump), exit 2."""
 
     def error(self, message: str) -> NoReturn:
-        self.exit(EXIT_INVALID_INPUT, f"{self.prog}: error: {_one_line(message)}\n")
+        self.exit(EXIT_INVALID_INPUT, f"{self.prog}: error: {one_line(message)}\n")
 
 
 def _positive_int(text: str) -> int:
@@ -102,12 +98,9 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def _counts(text: str) -> list[int]:
-    from executive.bench import parse_counts
+    from executive.bench import counts_arg
 
-    try:
-        return parse_counts(text)
-    except ValueError as err:
-        raise argparse.ArgumentTypeError(str(err)) from None
+    return counts_arg(text)
 
 
 def _add_bench(commands: Any) -> None:
@@ -205,56 +198,6 @@ def _overrides(args: argparse.Namespace) -> dict[str, Any]:
     return overrides
 
 
-def _print_summary(summary: dict[str, Any]) -> None:
-    actions = ", ".join(f"{k} {v}" for k, v in sorted(summary["actions"].items())) or "none"
-    print(
-        f"summary: method {summary['method']} seed {summary['seed']} objects {summary['objects']} "
-        f"perception {summary['perception']}\n"
-        f"  sorted {str(summary['sorted']).lower()} ({summary['outcome']}), "
-        f"misplaced {summary['misplaced']}\n"
-        f"  actions {actions}\n"
-        f"  robot time {summary['robot_time_s']:.2f} s (motion {summary['motion_time_s']:.2f} s, "
-        f"{summary['perceptions']} perceptions {summary['perception_time_s']:.2f} s), "
-        f"planning {summary['planning_time_s']:.3f} s, wall {summary['wall_time_s']:.1f} s"
-    )
-    if "safety" in summary:
-        print(f"  safety envelope: {summary['safety']['commands']} commands sent, "
-              f"{summary['safety']['violations']} outside it")
-    for line in summary.get("dry_run_motions", []):
-        print(f"  {line}")
-    if summary["unmatched_clusters"]:
-        print(f"  {len(summary['unmatched_clusters'])} clusters perception could not explain; first: "
-              f"{summary['unmatched_clusters'][0]['cluster']}")
-    if summary.get("abort_reason"):
-        print(f"  aborted: {_one_line(summary['abort_reason'])}")
-    _print_events(summary, "recoveries", "recoveries", "branch", ("node", "detail"))
-    _print_events(summary, "faults_injected", "faults injected", "kind", ("detail",))
-
-
-def _print_events(
-    summary: dict[str, Any], key: str, title: str, group: str, rest: tuple[str, ...]
-) -> None:
-    """``recoveries`` / ``faults_injected``: a count per branch or kind, then one line per event."""
-    if key not in summary:
-        return
-    events = [e for e in summary[key] or [] if isinstance(e, dict)]
-    if not events:
-        print(f"  {title}: none")
-        return
-    counts: dict[str, int] = {}
-    for event in events:
-        name = str(event.get(group, "?"))
-        counts[name] = counts.get(name, 0) + 1
-    print(f"  {title} {len(events)}: " + ", ".join(f"{k} {v}" for k, v in counts.items()))
-    for event in events[:MAX_LISTED_EVENTS]:
-        t_s = event.get("t_s")
-        when = f"{t_s:8.2f} s" if isinstance(t_s, int | float) else f"{'?':>8} s"
-        fields = [str(event.get(group, "?"))] + [str(event[k]) for k in rest if event.get(k)]
-        print(f"    {when}  {_one_line(': '.join(fields))}")
-    if len(events) > MAX_LISTED_EVENTS:
-        print(f"    ... and {len(events) - MAX_LISTED_EVENTS} more (all in the --json summary)")
-
-
 def _with_cli_faults(args: argparse.Namespace, overrides: dict[str, Any]) -> dict[str, Any]:
     """``--fault`` entries appended to the config's ``faults``; one of a kind the file lists replaces it,
     and of a kind given twice on the command line the last wins."""
@@ -349,7 +292,7 @@ def cmd_run(args: argparse.Namespace) -> int:
             )
     except (ConfigError, TreeFileError, FaultSpecError) as err:
         return _invalid(f"executive: invalid input: {err}")
-    _print_summary(result.summary)
+    print_summary(result.summary)
     if args.json_path is not None:
         args.json_path.parent.mkdir(parents=True, exist_ok=True)
         args.json_path.write_text(json.dumps(result.summary, indent=2) + "\n")

@@ -59,6 +59,7 @@ from executive.config_models import _m as _m
 from executive.config_models import _Strict as _Strict
 from executive.config_models import _xy as _xy
 from executive.faults import FAULT_KINDS
+from executive.textfile import read_text_file
 from executive.world import Colour
 
 __all__ = [
@@ -283,16 +284,7 @@ def _parse_config_text(text: str, p: Path) -> object:
 def read_config_file(path: Path | str) -> dict[str, Any]:
     """The parsed mapping of a YAML (or ``.json``) config file; ConfigError if unreadable or not a mapping."""
     p = Path(path)
-    try:
-        text = p.read_text(encoding="utf-8")
-    except FileNotFoundError:
-        raise ConfigError(f"{p}: no such config file") from None
-    except IsADirectoryError:
-        raise ConfigError(f"{p}: is a directory, not a config file") from None
-    except UnicodeDecodeError:
-        raise ConfigError(f"{p}: not a text file (not UTF-8)") from None
-    except OSError as err:
-        raise ConfigError(f"{p}: cannot read: {err.strerror or err}") from None
+    text = read_text_file(p, "config file", ConfigError)
     loaded = _parse_config_text(text, p)
     kind = "JSON" if p.suffix.lower() == ".json" else "YAML"
     if loaded is None:

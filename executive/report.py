@@ -120,10 +120,13 @@ class EpisodeLog:
             self.actions[-1].motions.append((kind, duration_s))
             self.actions[-1].robot_time_s += duration_s
 
-    def record_failure(self, node: str, reason: str, t_s: float) -> None:
+    def record_failure(self, node: str, reason: str, t_s: float, of_action: bool = True) -> None:
+        """``of_action``: the failure is the running action's (its record says it failed, so its
+        exclusions stay); a perception's or a condition's is only listed."""
         self.failures.append((t_s, node, reason))
-        if self.actions and self.actions[-1].failure is None and self.actions[-1].achieved_heuristic is None:
-            self.actions[-1].failure = f"{node}: {reason}"
+        last = self.actions[-1] if self.actions else None
+        if of_action and last is not None and last.failure is None and last.achieved_heuristic is None:
+            last.failure = f"{node}: {reason}"
 
     def counts_by_kind(self) -> dict[str, int]:
         counts: dict[str, int] = {}

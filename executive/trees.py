@@ -29,6 +29,7 @@ import py_trees
 import yaml
 from py_trees.behaviour import Behaviour
 
+from executive.textfile import read_text_file
 from executive.tree_registry import BEHAVIOURS, COMPOSITES, DECORATORS, DEFAULT_MEMORY, Param, known_types
 
 if TYPE_CHECKING:
@@ -194,16 +195,7 @@ def tree_from_dict(data: object, source: str = "<dict>") -> Behaviour:
 
 def load_tree(path: str | Path) -> Behaviour:
     p = Path(path)
-    try:
-        text = p.read_text(encoding="utf-8")
-    except FileNotFoundError:
-        raise TreeFileError(f"{p}: no such tree file") from None
-    except IsADirectoryError:
-        raise TreeFileError(f"{p}: is a directory, not a tree file") from None
-    except UnicodeDecodeError:
-        raise TreeFileError(f"{p}: not a text file (not UTF-8)") from None
-    except OSError as err:
-        raise TreeFileError(f"{p}: cannot read: {err.strerror or err}") from None
+    text = read_text_file(p, "tree file", TreeFileError)
     try:
         data = yaml.safe_load(text)
     except yaml.MarkedYAMLError as err:

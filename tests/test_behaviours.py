@@ -41,6 +41,7 @@ from executive.behaviours import (
     MotionBehaviour,
     Perceive,
     PickAndPlace,
+    PlaceHeldObject,
     Plan,
     Push,
     Retract,
@@ -198,6 +199,16 @@ def lift_case() -> Case:
     return Case(b, d, c, ["lift"])
 
 
+def place_held_case() -> Case:
+    """A stop caught the arm just after the grasp closed: the object is held at grasp height."""
+    kf = pick_action().keyframes
+    b, d, c = _setup(PlaceHeldObject(), plan=pick_plan())
+    d.q_rad = joints_after(c, home_joints(CONFIG), ("pose", kf.pregrasp), ("linear", kf.grasp))
+    d.holding = True
+    return Case(b, d, c, ["linear up to carry", "to preplace", "linear down to place", "gripper open",
+                          "linear up from place"])
+
+
 CASES: dict[str, Callable[[], Case]] = {
     "Approach": approach_case,
     "Push": push_case,
@@ -205,6 +216,7 @@ CASES: dict[str, Callable[[], Case]] = {
     "PickAndPlace": pick_case,
     "Home": home_case,
     "LiftClear": lift_case,
+    "PlaceHeldObject": place_held_case,
 }
 
 
@@ -350,6 +362,12 @@ def test_infeasible_home_and_lift_fail_before_any_motion() -> None:
     _assert_fails_before_moving(behaviour, driver, "outside the joint limits")
     behaviour, driver, _ = _setup(LiftClear(), q_start=STRETCHED_Q)
     _assert_fails_before_moving(behaviour, driver, "unreachable")
+
+
+def test_place_held_object_sends_nothing_when_the_fingers_are_empty() -> None:
+    behaviour, driver, _ = _setup(PlaceHeldObject(), plan=pick_plan())
+    assert run(behaviour, driver) == [Status.SUCCESS]
+    assert driver.started == [] and behaviour.feedback_message == "nothing held"
 
 
 def test_home_sends_nothing_when_already_home() -> None:

@@ -8,7 +8,8 @@ from pathlib import Path
 
 import pytest
 
-from executive.cli import _print_summary, build_parser, main, run_config
+from executive.cli import build_parser, main, run_config
+from executive.summary_text import print_summary
 
 
 def _run(*args: str) -> subprocess.CompletedProcess[str]:
@@ -223,7 +224,7 @@ def _summary(**extra: object) -> dict[str, object]:
 
 
 def test_the_summary_prints_outcome_recoveries_and_faults(capsys: pytest.CaptureFixture[str]) -> None:
-    _print_summary(_summary(
+    print_summary(_summary(
         abort_reason="robot-wait-timeout: protective stop not cleared\nwithin 120 s",
         recoveries=[
             {"t_s": 12.5, "branch": "grasp-retry", "node": "Grasp Retry", "detail": "nothing caught"},
@@ -243,13 +244,13 @@ def test_the_summary_prints_outcome_recoveries_and_faults(capsys: pytest.Capture
 
 
 def test_the_summary_tolerates_missing_or_empty_new_keys(capsys: pytest.CaptureFixture[str]) -> None:
-    _print_summary(_summary(outcome="sorted", sorted=True, misplaced=[]))
+    print_summary(_summary(outcome="sorted", sorted=True, misplaced=[]))
     old = capsys.readouterr().out
     assert "sorted true (sorted)" in old and "recoveries" not in old and "aborted" not in old
     many = [{"t_s": float(i), "branch": "replan"} for i in range(25)]
-    _print_summary(_summary(abort_reason=None, recoveries=many, faults_injected=[]))
+    print_summary(_summary(abort_reason=None, recoveries=many, faults_injected=[]))
     out = capsys.readouterr().out
     assert "  recoveries 25: replan 25" in out and "  faults injected: none" in out
     assert "    ... and 5 more (all in the --json summary)" in out
-    _print_summary(_summary(recoveries=[{"branch": "odd"}], faults_injected=None))
+    print_summary(_summary(recoveries=[{"branch": "odd"}], faults_injected=None))
     assert "       ? s  odd" in capsys.readouterr().out

@@ -195,6 +195,7 @@ def test_an_object_missing_from_one_frame_is_perceived_again() -> None:
     assert ep.run() is Status.SUCCESS
     assert branches(ep) == ["perception-retry"] and ep.perception.calls == 4
     assert "perception incomplete: 1 blue missing (ids [1])" in ep.context.log.failures[0][2]
+    assert [a.failure for a in ep.context.log.actions] == [None, None]  # a bad frame is not the push's fault
 
 
 def test_an_object_missing_frame_after_frame_is_reported_lost_and_the_rest_sorted() -> None:

@@ -47,6 +47,8 @@ class ExecutionFailure:
 class ContextBehaviour(py_trees.behaviour.Behaviour):
     """A behaviour bound to an :class:`ExecutiveContext`; ``update()`` before ``setup()`` is an error."""
 
+    fails_actions = False  # whether this node's FAILURE is the running action's (motion behaviours)
+
     def __init__(self, name: str) -> None:
         super().__init__(name)
         self._context: ExecutiveContext | None = None
@@ -83,8 +85,10 @@ class ContextBehaviour(py_trees.behaviour.Behaviour):
         return cast("Plan | None", self._read(PLAN_KEY))
 
     def fail(self, reason: str, *, record: bool = True) -> Status:
-        """FAILURE with ``reason`` as feedback, and in the episode log unless it is an expected outcome."""
+        """FAILURE with ``reason`` as feedback, and in the episode log unless it is an expected outcome.
+
+        Only action behaviours (those with ``fails_actions``) mark the running action as failed."""
         self.feedback_message = reason
         if record:
-            self.context.log.record_failure(self.name, reason, self.now_s())
+            self.context.log.record_failure(self.name, reason, self.now_s(), of_action=self.fails_actions)
         return Status.FAILURE

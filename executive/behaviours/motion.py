@@ -96,6 +96,7 @@ class MotionBehaviour(ContextBehaviour):
     """Executes the steps of :meth:`build_steps`; subclasses only say which steps."""
 
     default_name = "Motion"
+    fails_actions = True
 
     def __init__(self, name: str | None = None, timeout_factor: float = TIMEOUT_FACTOR) -> None:
         super().__init__(name or self.default_name)

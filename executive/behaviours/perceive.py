@@ -142,7 +142,7 @@ class AcceptLostObjects(_WorldWriter):
         self._blackboard.set(LOST_KEY, lost)
         self._publish(frame.objects, frame.unmatched)
         self.feedback_message = f"lost objects {sorted(lost)}: sorting the {len(frame.objects)} still seen"
-        self.context.log.record_failure(self.name, self.feedback_message, self.now_s())
+        self.context.log.record_failure(self.name, self.feedback_message, self.now_s(), of_action=False)
         return Status.SUCCESS
 
 

@@ -324,7 +324,7 @@ class OnlyGivenUpLeft(ContextBehaviour):
         misplaced = set(world.misplaced())
         if (misplaced or lost) and misplaced <= unreachable:
             self.feedback_message = f"left: lost {sorted(lost)}, unreachable {sorted(misplaced)}"
-            self.context.log.record_failure(self.name, self.feedback_message, self.now_s())
+            self.context.log.record_failure(self.name, self.feedback_message, self.now_s(), of_action=False)
             return Status.SUCCESS
         self.feedback_message = f"{len(misplaced - unreachable)} objects still to sort"
         return Status.FAILURE
