@@ -552,6 +552,9 @@ def test_the_rig_s_world_slips_a_grasp_and_knocks_an_object_to_the_edge_through_
         knocked = int(faults.injected[1].detail.split()[1])
         _, _, y_min, y_max = config.table.bounds()
         y = setup.truth.true_objects()[knocked].p_table_object[1]
-        assert min(y_max - y, y - y_min) - config.object_spec.radius_m <= 0.03 + 1e-3
+        from executive.drivers.sim_faults import KNOCK_MAX_EDGE_GAP_M
+
+        # by a side edge: as close to it as the camera still sees the whole top
+        assert min(y_max - y, y - y_min) - config.object_spec.radius_m <= KNOCK_MAX_EDGE_GAP_M + 1e-3
     finally:
         d.close()
