@@ -40,7 +40,7 @@ from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Any, TextIO
 
-from executive.bench import counts_arg, isolated_executor, pooled
+from executive.bench import append_records, counts_arg, isolated_executor, pooled
 from executive.config import ConfigError, load_config
 from executive.faults import FAULT_KINDS, FaultSpecError, parse_fault
 
@@ -191,12 +191,8 @@ def run_matrix(keys: Sequence[FaultKey], out_dir: Path, workers: int = 2, runner
         progress.write(f"faults: {finished}/{total} episodes already in {path}, running {len(todo)}\n")
     if todo:
         run = backend if backend is not None else isolated_pool(workers)
-        with path.open("a") as log, closing(run(todo, None, runner)) as results:
-            if log.tell() and not path.read_bytes().endswith(b"\n"):
-                log.write("\n")  # end a torn last line, or the first new record would join it
-            for key, record in results:
-                log.write(json.dumps(record) + "\n")
-                log.flush()
+        with closing(run(todo, None, runner)) as results:
+            for key, record in append_records(path, results):
                 done[key] = record
                 finished += 1
                 if progress is not None:

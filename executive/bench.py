@@ -134,6 +134,20 @@ def isolated_executor(workers: int, preload: Sequence[str]) -> ProcessPoolExecut
     return ProcessPoolExecutor(max_workers=max(1, workers), mp_context=context, max_tasks_per_child=1)
 
 
+def append_records(
+    path: Path, results: Iterable[tuple[K, Record]]
+) -> Generator[tuple[K, Record], None, None]:
+    """Append each record to the jsonl at ``path`` as it arrives, flushed, and pass it on: a run
+    interrupted at any point loses at most the episodes still running."""
+    with path.open("a") as log:
+        if log.tell() and not path.read_bytes().endswith(b"\n"):
+            log.write("\n")  # end a torn last line, or the first new record would join it
+        for key, record in results:
+            log.write(json.dumps(record) + "\n")
+            log.flush()
+            yield key, record
+
+
 def pooled(
     make_pool: Callable[[], ProcessPoolExecutor],
     todo: Sequence[K],
@@ -179,12 +193,8 @@ def sweep(
     try:
         if todo:
             run = process_pool(jobs) if backend is None else backend
-            with path.open("a") as log, closing(run(todo, config_arg, runner)) as results:
-                if log.tell() and not path.read_bytes().endswith(b"\n"):
-                    log.write("\n")  # end a torn last line, or the first new record would join it
-                for key, record in results:
-                    log.write(json.dumps(record) + "\n")
-                    log.flush()
+            with closing(run(todo, config_arg, runner)) as results:
+                for key, record in append_records(path, results):
                     done[key] = record
                     finished += 1
                     _progress(progress, finished, total)
