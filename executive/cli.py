@@ -18,6 +18,7 @@ from collections.abc import Iterator
 from pathlib import Path
 from typing import Any, NoReturn
 
+from executive import tree_render
 from executive.config import ConfigError, RunConfig, load_config
 from executive.faults import FAULT_KINDS, FaultSpec, FaultSpecError, parse_fault
 from executive.report import ActionRecord
@@ -94,6 +95,7 @@ def build_parser() -> argparse.ArgumentParser:
     _add_bench(commands)
     _add_calibrate(commands)
     _add_recover(commands)
+    tree_render.add_command(commands)
     return parser
 
 
@@ -462,6 +464,8 @@ def main(argv: list[str] | None = None) -> int:
         return cmd_calibrate(args)
     if args.command == "recover":
         return cmd_recover(args)
+    if args.command == "render-tree":
+        return tree_render.cmd_render_tree(args)
     return EXIT_INVALID_INPUT
 
 
