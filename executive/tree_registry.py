@@ -13,6 +13,7 @@ from py_trees.behaviour import Behaviour
 
 from executive.behaviours import (
     ABORT_REASONS,
+    ACTION_KINDS,
     FAILURE_KINDS,
     FOCUS_KINDS,
     PLANNER_NAMES,
@@ -106,7 +107,7 @@ BEHAVIOURS: dict[str, BehaviourType] = {
     ),
     "IsAction": BehaviourType(
         IsAction, "SUCCESS iff the plan's action is of this kind",
-        {"kind": Param(str, required=True, choices=("push", "pick"))},
+        {"kind": Param(str, required=True, choices=ACTION_KINDS)},
     ),
     "Approach": BehaviourType(Approach, "move above the push start, then down to it", _TIMEOUT),
     "Push": BehaviourType(Push, "constant-speed line to the push end", _TIMEOUT),

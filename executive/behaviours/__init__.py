@@ -17,7 +17,7 @@ from executive.behaviours.base import (
     ContextBehaviour,
     ExecutionFailure,
 )
-from executive.behaviours.conditions import AllSorted, IsAction, NothingHeld, StepBudgetLeft
+from executive.behaviours.conditions import ACTION_KINDS, AllSorted, IsAction, NothingHeld, StepBudgetLeft
 from executive.behaviours.motion import (
     TIMEOUT_FACTOR,
     TIMEOUT_MARGIN_S,
@@ -62,6 +62,7 @@ from executive.behaviours.recovery import (
 
 __all__ = [
     "ABORT_REASONS",
+    "ACTION_KINDS",
     "EXCLUDED_KEY",
     "FAILURE_KEY",
     "FAILURE_KINDS",

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from typing import Literal
+from typing import Literal, get_args
 
 from py_trees.common import Access, Status
 
@@ -10,6 +10,7 @@ from executive.behaviours.base import LOST_KEY, PLAN_KEY, WORLD_KEY, ContextBeha
 from executive.drivers.protocol import DriverError
 
 ActionKind = Literal["push", "pick"]
+ACTION_KINDS: tuple[str, ...] = get_args(ActionKind)
 
 
 class AllSorted(ContextBehaviour):
@@ -82,7 +83,7 @@ class IsAction(ContextBehaviour):
     """Routes the plan on the blackboard to the branch that executes its kind of action."""
 
     def __init__(self, name: str | None = None, kind: ActionKind = "push") -> None:
-        if kind not in ("push", "pick"):
+        if kind not in ACTION_KINDS:
             raise ValueError(f"IsAction: kind must be 'push' or 'pick', got {kind!r}")
         super().__init__(name or f"Is {kind.capitalize()}?")
         self.kind: ActionKind = kind

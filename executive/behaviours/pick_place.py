@@ -12,7 +12,15 @@ from executive.behaviours.motion import (
     Step,
     StepChain,
 )
-from executive.planning.actions import PickPlaceAction
+from executive.planning.actions import PickPlaceAction, PickPlaceKeyframes
+
+
+def place_steps(chain: StepChain, keyframes: PickPlaceKeyframes) -> None:
+    """Carry to the preplace, down, release, up: the second half of a pick-and-place (or its finish)."""
+    chain.pose("to preplace", keyframes.preplace.matrix())
+    chain.linear("linear down to place", keyframes.place.matrix())
+    chain.gripper("release", close=False)
+    chain.linear("linear up from place", keyframes.preplace.matrix())
 
 
 class PickAndPlace(MotionBehaviour):
@@ -37,10 +45,7 @@ class PickAndPlace(MotionBehaviour):
         chain.linear("linear down", keyframes.grasp.matrix())
         chain.gripper("close gripper", close=True, require_holding=True)
         chain.linear("linear up", keyframes.pregrasp.matrix(), require_holding=True)
-        chain.pose("to preplace", keyframes.preplace.matrix())
-        chain.linear("linear down to place", keyframes.place.matrix())
-        chain.gripper("release", close=False)
-        chain.linear("linear up from place", keyframes.preplace.matrix())
+        place_steps(chain, keyframes)
 
     def on_step_started(self, step: Step) -> None:
         if isinstance(step, GripperStep):
@@ -77,7 +82,4 @@ class PlaceHeldObject(MotionBehaviour):
             T_up = T_base_tool.copy()
             T_up[2, 3] = z_carry_m
             chain.linear("linear up to carry", T_up, require_holding=True)
-        chain.pose("to preplace", keyframes.preplace.matrix())
-        chain.linear("linear down to place", keyframes.place.matrix())
-        chain.gripper("release", close=False)
-        chain.linear("linear up from place", keyframes.preplace.matrix())
+        place_steps(chain, keyframes)

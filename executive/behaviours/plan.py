@@ -15,12 +15,12 @@ from executive.behaviours.base import (
     WORLD_KEY,
     ContextBehaviour,
 )
+from executive.behaviours.conditions import ACTION_KINDS
 from executive.planning.actions import ActionKey, Planner, PlanningError
 from executive.world import WorldState
 
 PLANNER_NAMES = ("greedy", "pick-only")
-FOCUS_KINDS = ("pick", "push")
-_KINDS = ("pick", "push")
+FOCUS_KINDS = ACTION_KINDS  # a recovery's plan may focus on either kind
 
 
 class Plan(ContextBehaviour):
@@ -90,10 +90,10 @@ class Plan(ContextBehaviour):
             excluded = frozenset()
             self._blackboard.set(EXCLUDED_KEY, excluded)
         unreachable = cast("frozenset[int]", self._read(UNREACHABLE_KEY) or frozenset())
-        excluded |= {(kind, i) for i in unreachable for kind in _KINDS}
+        excluded |= {(kind, i) for i in unreachable for kind in ACTION_KINDS}
         if self.focus is not None and actions:
             target = actions[-1].object_id
-            everything = {(kind, o.object_id) for o in world.objects for kind in _KINDS}
+            everything = {(kind, o.object_id) for o in world.objects for kind in ACTION_KINDS}
             excluded |= everything - {(self.focus, target)}
         return frozenset(excluded)
 

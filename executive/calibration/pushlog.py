@@ -19,6 +19,7 @@ import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
 
 from executive.config import ConfigError, RunConfig
+from executive.textfile import read_text_file
 from executive.world import Colour, GoalRegion, ObjectState, WorldState
 
 FORMAT_VERSION = 1
@@ -185,14 +186,7 @@ def parse_line(text: str, where: str = "<line>") -> PushRecord:
 def read_log(path: Path | str) -> list[PushRecord]:
     """Every push in a log file (blank lines are skipped); the first invalid line raises PushLogError."""
     p = Path(path)
-    try:
-        text = p.read_text()
-    except FileNotFoundError:
-        raise PushLogError(f"{p}: no such push log") from None
-    except IsADirectoryError:
-        raise PushLogError(f"{p}: is a directory, not a push log") from None
-    except UnicodeDecodeError:
-        raise PushLogError(f"{p}: not a text file") from None
+    text = read_text_file(p, "push log", PushLogError)
     return [
         parse_line(line, f"{p}: line {number}")
         for number, line in enumerate(text.splitlines(), start=1)
