@@ -41,6 +41,7 @@ from pathlib import Path
 from typing import Any, TextIO
 
 from executive.bench import append_records, counts_arg, isolated_executor, pooled
+from executive.bench_traces import TRACES_DIR, run_keeping_failed_trace, store_traces
 from executive.config import ConfigError, load_config
 from executive.faults import FAULT_KINDS, FaultSpecError, parse_fault
 
@@ -124,15 +125,14 @@ def run_one(key: FaultKey, config_path: str | None = None) -> Record:
     An exception escaping ``run_episode`` (the runner catches those of the tick loop itself as
     ``internal-error``) becomes a record with outcome ``exception`` and its traceback, not a crash of
     the matrix."""
-    from executive.episode import run_episode
-
     overrides: dict[str, Any] = json.loads(key.overrides)
     faults = [] if key.kind == BASELINE else [{"kind": key.kind, "probability": key.probability}]
     config = load_config(config_path, {**overrides, "seed": key.seed, "scenario.n_objects": key.objects,
                                        "method": key.method, "faults": faults})
     t0 = time.perf_counter()
     try:
-        summary = {k: v for k, v in run_episode(config).summary.items() if k not in DROPPED_KEYS}
+        summary, _ = run_keeping_failed_trace(config)  # a failed episode's tick log: <out>/traces/
+        summary = {k: v for k, v in summary.items() if k not in DROPPED_KEYS}
     except Exception as err:
         summary = {"outcome": "exception", "abort_reason": "uncaught-exception",
                    "abort_detail": f"{type(err).__name__}: {err}", "error": traceback.format_exc(),
@@ -156,6 +156,11 @@ def isolated_pool(workers: int) -> Backend:
         yield from pooled(lambda: isolated_executor(workers, PRELOAD), todo, config_path, runner)
 
     return run
+
+
+def _trace_name(record: Record) -> str:
+    return (f"{record['kind']}-p{record['probability']}-{record['method']}"
+            f"-n{record['objects']}-seed{record['seed']}")
 
 
 def read_records(path: Path) -> dict[FaultKey, Record]:
@@ -192,7 +197,8 @@ def run_matrix(keys: Sequence[FaultKey], out_dir: Path, workers: int = 2, runner
     if todo:
         run = backend if backend is not None else isolated_pool(workers)
         with closing(run(todo, None, runner)) as results:
-            for key, record in append_records(path, results):
+            traced = store_traces(results, out_dir / TRACES_DIR, _trace_name)
+            for key, record in append_records(path, traced):
                 done[key] = record
                 finished += 1
                 if progress is not None:

@@ -24,6 +24,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, TextIO, TypeVar
 
+from executive.bench_traces import TRACES_DIR, episode_name, run_keeping_failed_trace, store_traces
 from executive.config import load_config
 
 METHODS = ("push-pick", "pick")
@@ -70,13 +71,10 @@ def scene_digest(objects: Iterable[dict[str, Any]]) -> str:
 
 def run_one(key: EpisodeKey, config_path: str | None) -> dict[str, Any]:
     """One episode in this process; the record appended to episodes.jsonl."""
-    from executive.episode import run_episode
-
     config = load_config(
         config_path, {"method": key.method, "scenario.n_objects": key.objects, "seed": key.seed}
     )
-    result = run_episode(config)
-    summary = dict(result.summary)
+    summary, result = run_keeping_failed_trace(config)  # a failed episode's trace: <out>/traces/
     initial = result.log.perceptions[0][1] if result.log.perceptions else ()
     summary["scene"] = scene_digest(
         {"id": o.object_id, "colour": o.colour.value, "xy_m": o.p_table_object} for o in initial
@@ -194,7 +192,8 @@ def sweep(
         if todo:
             run = process_pool(jobs) if backend is None else backend
             with closing(run(todo, config_arg, runner)) as results:
-                for key, record in append_records(path, results):
+                traced = store_traces(results, out_dir / TRACES_DIR, episode_name)
+                for key, record in append_records(path, traced):
                     done[key] = record
                     finished += 1
                     _progress(progress, finished, total)

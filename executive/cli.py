@@ -18,7 +18,7 @@ from collections.abc import Iterator
 from pathlib import Path
 from typing import Any, NoReturn
 
-from executive import tree_render
+from executive import run_outputs, trace_viewer, tree_render
 from executive.config import ConfigError, RunConfig, load_config
 from executive.faults import FAULT_KINDS, FaultSpec, FaultSpecError, parse_fault
 from executive.report import ActionRecord
@@ -91,11 +91,13 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument("--fault", type=_fault, action="append", metavar="KIND:PROBABILITY",
                      help="inject a fault, seeded by the run (repeatable; replaces the config's entry "
                      f"of that kind): {', '.join(FAULT_KINDS)}")
+    run_outputs.add_arguments(run)
     _add_calibrate_push(commands)
     _add_bench(commands)
     _add_calibrate(commands)
     _add_recover(commands)
     tree_render.add_command(commands)
+    trace_viewer.add_command(commands)
     return parser
 
 
@@ -274,7 +276,7 @@ def cmd_run(args: argparse.Namespace) -> int:
         config = run_config(args)
     except ConfigError as err:
         return _invalid(f"executive: invalid config: {err}")
-    problem = _check_run_paths(args, config)
+    problem = _check_run_paths(args, config) or run_outputs.check(args, config)
     if problem is not None:
         return _invalid(f"executive: {problem}")
 
@@ -287,14 +289,17 @@ def cmd_run(args: argparse.Namespace) -> int:
 
     stop = threading.Event()
     try:
-        with _stop_on_first_interrupt(stop):
+        with _stop_on_first_interrupt(stop), run_outputs.opened(args) as outputs:
             result = run_episode(
                 config, tree_path=args.tree, on_action=on_action, perception_debug_dir=args.perception_debug,
-                stop=stop,
+                stop=stop, trace=outputs.sinks, pictures_dir=outputs.pictures_dir,
             )
     except (ConfigError, TreeFileError, FaultSpecError) as err:
         return _invalid(f"executive: invalid input: {err}")
+    except run_outputs.LiveServerError as err:
+        return _invalid(f"executive: {err}")
     print_summary(result.summary)
+    run_outputs.print_written(args)
     if args.json_path is not None:
         args.json_path.parent.mkdir(parents=True, exist_ok=True)
         args.json_path.write_text(json.dumps(result.summary, indent=2) + "\n")
@@ -466,6 +471,8 @@ def main(argv: list[str] | None = None) -> int:
         return cmd_recover(args)
     if args.command == "render-tree":
         return tree_render.cmd_render_tree(args)
+    if args.command == "view":
+        return trace_viewer.cmd_view(args)
     return EXIT_INVALID_INPUT
 
 

@@ -10,10 +10,10 @@ from __future__ import annotations
 import contextlib
 import threading
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, replace
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any, cast
 
 import py_trees
 
@@ -23,18 +23,24 @@ from executive.context import ExecutiveContext
 from executive.drivers.factory import make_driver
 from executive.drivers.protocol import Driver, DriverError
 from executive.faults import FaultInjector
+from executive.geometry import Matrix4
 from executive.motion.generator import MotionGenerator
 from executive.motion.injected_ik import InjectedIKFailures
 from executive.motion.kinematics import UR5Kinematics
 from executive.perception.dropout import DropoutPerception
 from executive.perception.factory import check_perception, make_perception
-from executive.perception.protocol import ObjectPerception
+from executive.perception.protocol import GroundTruthSource, ObjectPerception
 from executive.planning.factory import make_planners
 from executive.planning.predict import objects_off_table
 from executive.report import ActionRecord, EpisodeLog
-from executive.scenario import T_table_base, episode_rngs, generate_scene, sensor_rng
+from executive.scenario import Scene, T_table_base, episode_rngs, generate_scene, sensor_rng
+from executive.tracing import TickRecorder, TraceSink
 from executive.trees import load_tree
 from executive.world import GoalRegion, WorldState
+
+if TYPE_CHECKING:
+    from executive.perception.pybullet_camera import SimulationView
+    from executive.pictures import EpisodePictures
 
 TREES_DIR = Path(__file__).resolve().parent.parent / "trees"
 DEFAULT_TREES = {"push-pick": "push_pick.yaml", "pick": "pick.yaml"}
@@ -64,11 +70,15 @@ def run_episode(
     on_action: Callable[[ActionRecord], None] | None = None,
     perception_debug_dir: Path | None = None,
     stop: threading.Event | None = None,
+    trace: Sequence[TraceSink] = (),
+    pictures_dir: Path | None = None,
 ) -> EpisodeResult:
     """Run one episode to its end and return its summary (the ``--json`` object) and log.
 
     ``stop`` is the operator's stop request (the CLI sets it on Ctrl-C): the tree's root guard then
     cancels the running motion and ends the run with ``abort_reason`` ``stop-requested``.
+    ``trace`` receives the tick log (docs/trace.md); ``pictures_dir`` gets a picture after each action
+    and a movie of the episode, from a camera of its own in the simulated world (simulation only).
     """
     tree_file = tree_path or default_tree_path(config.method)
     root = load_tree(tree_file)  # invalid trees fail here, before anything connects or moves
@@ -117,15 +127,31 @@ def run_episode(
         py_trees.blackboard.Blackboard.storage.clear()
         tree = py_trees.trees.BehaviourTree(root)
         tree.setup(context=context)
+        recorder = _recorder(root, trace, config, tree_file, scene, setup.truth, driver, T_tb, context)
+        pictures = _pictures(pictures_dir, setup.world)
         reported = 0
+
+        def report_actions(complete: bool) -> None:
+            nonlocal reported
+            # An action's record is complete once the next perception has measured its outcome.
+            while reported < len(log.actions) - (0 if complete else 1):
+                record = log.actions[reported]
+                if on_action is not None:
+                    on_action(record)
+                if pictures is not None:
+                    pictures.action_done(record.index, record.kind, record.object_id)
+                reported += 1
+
         wall_start = time.perf_counter()
         try:
             while driver.now_s() < config.max_sim_time_s + RUNNER_GRACE_S:
-                tree.root.tick_once()  # BehaviourTree.tick() would also walk all ~140 nodes for visitors
-                # An action's record is complete once the next perception has measured its outcome.
-                while on_action is not None and reported < len(log.actions) - 1:
-                    on_action(log.actions[reported])
-                    reported += 1
+                if recorder is not None:
+                    recorder.tick()
+                else:
+                    tree.root.tick_once()  # BehaviourTree.tick() would also walk all ~140 nodes for visitors
+                if pictures is not None:
+                    pictures.tick(driver.now_s())
+                report_actions(complete=False)
                 if tree.root.status in (py_trees.common.Status.SUCCESS, py_trees.common.Status.FAILURE):
                     break
                 driver.advance(config.tick_period_s)
@@ -139,9 +165,9 @@ def run_episode(
             _cancel_quietly(driver)
         at_rest = _settle(driver)
         wall_s = time.perf_counter() - wall_start
-        if on_action is not None:
-            for record in log.actions[reported:]:
-                on_action(record)
+        report_actions(complete=True)
+        if pictures is not None:
+            pictures.close()
         # The outcome is judged from the simulator's own poses when it has them, not from what was seen.
         judged = setup.truth.true_objects() if setup.truth is not None else perception.perceive()
         final = WorldState(objects=judged, goals=scene.goals)
@@ -153,11 +179,70 @@ def run_episode(
         planned = getattr(driver, "planned_motions", None)
         if config.ur5.dry_run and planned is not None:
             summary["dry_run_motions"] = [m.line() for m in planned]
+        if recorder is not None:
+            recorder.finish(summary)
     finally:
         if perception is not None:
             perception.close()
         driver.close()
     return EpisodeResult(summary=summary, log=log, final_world=final, tree_status=status)
+
+
+def _recorder(
+    root: py_trees.behaviour.Behaviour,
+    sinks: Sequence[TraceSink],
+    config: RunConfig,
+    tree_file: Path,
+    scene: Scene,
+    truth: GroundTruthSource | None,
+    driver: Driver,
+    T_tb: Matrix4,
+    context: ExecutiveContext,
+) -> TickRecorder | None:
+    """The tick log's recorder, its header written: the run, the table, the goals, where the base is."""
+    if not sinks:
+        return None
+
+    def tool_xyz() -> tuple[float, float, float] | None:
+        try:
+            p = (T_tb @ driver.tool_pose())[:3, 3]
+        except DriverError:
+            return None  # stopped or disconnected: no measurement this tick
+        return (float(p[0]), float(p[1]), float(p[2]))
+
+    def truth_xy() -> dict[int, tuple[float, float]]:
+        assert truth is not None
+        return {o.object_id: o.p_table_object for o in truth.true_objects()}
+
+    recorder = TickRecorder(root, sinks, driver.now_s, tool_xyz, truth_xy if truth is not None else None)
+    x_min, x_max, y_min, y_max = config.table.bounds()
+    recorder.start({
+        "method": config.method,
+        "seed": config.seed,
+        "objects": len(scene.objects),
+        "driver": config.driver,
+        "perception": context.perception.name,
+        "tree": str(tree_file),
+        "tick_period_s": config.tick_period_s,
+        "table_bounds_m": [x_min, x_max, y_min, y_max],
+        "object_radius_m": config.object_spec.radius_m,
+        "p_table_base": [round(float(v), 4) for v in T_tb[:2, 3]],
+        "goals": [{"colour": g.colour.value, "centre": list(g.p_table_centre), "radius_m": g.radius_m}
+                  for g in scene.goals],
+        "goal_margin_m": config.planner.goal_margin_m,
+        "scene": [[o.object_id, o.colour.value, *o.p_table_object] for o in scene.objects],
+    })
+    return recorder
+
+
+def _pictures(out_dir: Path | None, world: object | None) -> EpisodePictures | None:
+    if out_dir is None:
+        return None
+    if world is None:
+        raise ValueError("pictures need a simulated world (driver pybullet, or ur5.fake_controller)")
+    from executive.pictures import EpisodePictures  # imports OpenCV and Pillow: only when asked for
+
+    return EpisodePictures(out_dir, cast("SimulationView", world))
 
 
 def _cancel_quietly(driver: Driver) -> None:

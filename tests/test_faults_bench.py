@@ -264,7 +264,7 @@ def test_argument_errors(argv: list[str], message: str, capsys: pytest.CaptureFi
 def test_an_exception_escaping_the_episode_is_a_record(monkeypatch: pytest.MonkeyPatch) -> None:
     import executive.episode
 
-    def broken(config: Any) -> Any:
+    def broken(config: Any, **_: Any) -> Any:
         raise RuntimeError("scene could not be built")
 
     monkeypatch.setattr(executive.episode, "run_episode", broken)
