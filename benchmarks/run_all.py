@@ -83,6 +83,8 @@ BENCHMARKS: tuple[Benchmark, ...] = (
               "benchmarks/control_cycle.py", (), ("--rate", "125")),
     Benchmark("trace_cost", "tick log (--trace): wall-time cost and size", "benchmarks/trace_cost.py",
               ("--objects", "10", "--seeds", "1-3"), ("--objects", "3", "--seeds", "1")),
+    Benchmark("viewer_open", "trace viewer: opening a 10-object trace in headless Chromium",
+              "benchmarks/viewer_open.py", (), ("--runs", "1")),
     Benchmark("faults", "fault matrix: recovery from injected faults", "benchmarks/faults.py",
               ("--kinds", "all", "--objects", "4,8", "--seeds", "1-10", "--workers", "2"),
               ("--quick", "--workers", "2"), records="faults.jsonl"),
