@@ -82,7 +82,7 @@ BENCHMARKS: tuple[Benchmark, ...] = (
     Benchmark("control_cycle", "UR5 control-cycle compute on the fake controller",
               "benchmarks/control_cycle.py", (), ("--rate", "125")),
     Benchmark("trace_cost", "tick log (--trace): wall-time cost and size", "benchmarks/trace_cost.py",
-              ("--objects", "10", "--seeds", "1-3"), ("--objects", "3", "--seeds", "1")),
+              ("--objects", "10", "--seeds", "1-5"), ("--objects", "3", "--seeds", "1")),
     Benchmark("viewer_open", "trace viewer: opening a 10-object trace in headless Chromium",
               "benchmarks/viewer_open.py", (), ("--runs", "1")),
     Benchmark("faults", "fault matrix: recovery from injected faults", "benchmarks/faults.py",

@@ -1,12 +1,13 @@
 """What the tick log (``--trace``) costs: wall time of the same episodes with and without it, and size.
 
 Each (n, seed) episode runs twice in this process, without and with a trace file, alternating which
-comes first so that warm-up and drift fall on both. Per episode: the tick loop's wall time both ways
+comes first so that drift falls on both, after one uncounted warm-up episode (the first episode
+of a process pays for caches that later ones reuse). Per episode: the tick loop's wall time both ways
 (the summary's ``wall_time_s``), the recorder's own time (its ``record_time_s``, in the end record),
 the trace's size and ticks. Wall time on this machine; prints figures, asserts nothing. The target
 (issue 8): under 5 % of the episode's wall time, and a 10-object trace under 5 MB.
 
-Usage: python benchmarks/trace_cost.py [--objects 10] [--seeds 1-3] [--json PATH]
+Usage: python benchmarks/trace_cost.py [--objects 10] [--seeds 1-5] [--json PATH]
 """
 
 from __future__ import annotations
@@ -55,10 +56,11 @@ def measure(n: int, seed: int, trace_dir: Path, traced_first: bool) -> dict[str,
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0] if __doc__ else None)
     parser.add_argument("--objects", type=counts_arg, default=[10], help="object counts, e.g. 10 or 4,10")
-    parser.add_argument("--seeds", type=counts_arg, default=[1, 2, 3], help="seeds, e.g. 1-3")
+    parser.add_argument("--seeds", type=counts_arg, default=[1, 2, 3, 4, 5], help="seeds, e.g. 1-5")
     parser.add_argument("--json", type=Path, help="also write the rows as JSON here")
     args = parser.parse_args(argv)
     rows = []
+    run_episode(load_config(None, {"scenario.n_objects": 3, "seed": 1, "method": "push-pick"}))  # warm-up
     with tempfile.TemporaryDirectory() as tmp:
         for i, (n, seed) in enumerate((n, s) for n in args.objects for s in args.seeds):
             rows.append(measure(n, seed, Path(tmp), traced_first=i % 2 == 0))
