@@ -14,8 +14,9 @@ The format is documented in docs/trace.md; ``executive view`` turns a log into o
 from __future__ import annotations
 
 import json
+import math
 import time
-from collections.abc import Callable, Iterable, Sequence
+from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import IO, Any, Protocol
 
@@ -33,6 +34,7 @@ STATUS_CODES = {Status.SUCCESS: "S", Status.FAILURE: "F", Status.RUNNING: "R", S
 BLACKBOARD_OPS = {"INITIALISED": "init", "WRITE": "write", "UNSET": "unset"}
 TRUTH_MOVED_M = 0.001  # an object's true position is logged again once it has moved this far
 TOOL_MOVED_M = 0.002
+WORLD_EVERY_TICKS = 2  # positions sampled every other tick (0.1 s): half the recorder's cost, smooth enough
 
 Record = dict[str, Any]
 
@@ -182,7 +184,8 @@ class TickRecorder:
         return self.root.status
 
     def finish(self, summary: Record) -> None:
-        """Write the end record (the run's JSON summary) and close the sinks."""
+        """Write where everything came to rest, the end record (the run's JSON summary); close the sinks."""
+        self._sample_world()
         self._emit({"type": "end", "ticks": self._tick, "record_time_s": round(self.record_time_s, 4),
                     "summary": summary})
         for sink in self._sinks:
@@ -236,7 +239,8 @@ class TickRecorder:
         if invalidated:
             record["invalidated"] = invalidated
         self._add_blackboard(record)
-        self._sample_world(record=record)
+        if self._tick % WORLD_EVERY_TICKS == 0 or self.root.status != Status.RUNNING:
+            self._sample_world(record=record)
         self._emit(record)
 
     def _add_blackboard(self, record: Record) -> None:
@@ -292,8 +296,8 @@ class TickRecorder:
             sink.write_line(line)
 
 
-def _far(a: Iterable[float], b: Iterable[float], limit: float) -> bool:
-    return sum((x - y) ** 2 for x, y in zip(a, b, strict=True)) > limit * limit
+def _far(a: Sequence[float], b: Sequence[float], limit: float) -> bool:
+    return math.dist(a, b) > limit
 
 
 def read_trace(path: Path) -> list[Record]:

@@ -166,14 +166,18 @@ def test_blackboard_writes_and_unsets_of_the_tick_are_logged_with_their_writer()
 
 
 def test_world_samples_are_logged_only_when_something_moved() -> None:
-    positions = iter([{1: (0.5, 0.0)}, {1: (0.5, 0.0)}, {1: (0.5004, 0.0)}, {1: (0.52, 0.0)}])
+    # Sampled at the start, every other tick, and at the end.
+    positions = iter([{1: (0.5, 0.0)}, {1: (0.5004, 0.0)}, {1: (0.52, 0.0)}, {1: (0.52, 0.0)}])
     sink = ListSink()
     root = Scripted("Work", [R])
     recorder = TickRecorder(root, [sink], clock=lambda: 0.0, truth_xy=lambda: next(positions))
     recorder.start({})
-    for _ in range(3):
+    for _ in range(5):
         recorder.tick()
+    recorder.finish({})
     records = sink.records()
     assert records[1] == {"type": "world", "tick": 0, "truth": [[1, 0.5, 0.0]]}
-    assert ["truth" in r for r in records[2:]] == [False, False, True]  # 0.4 mm is not a move; 2 cm is
-    assert records[-1]["truth"] == [[1, 0.52, 0.0]]
+    ticks = [r for r in records if r["type"] == "tick"]
+    assert ["truth" in r for r in ticks] == [False, False, False, True, False]  # 0.4 mm is no move; 2 cm is
+    assert ticks[3]["truth"] == [[1, 0.52, 0.0]]
+    assert [r["type"] for r in records[-2:]] == ["tick", "end"]  # nothing moved since: no last sample
