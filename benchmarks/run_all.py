@@ -62,8 +62,9 @@ class Benchmark:
 
 BENCHMARKS: tuple[Benchmark, ...] = (
     Benchmark("bench", "the paper's experiment as a sweep (`executive bench`)", None,
-              ("--objects", "3-10", "--seeds", "10", "--jobs", "2"),
-              ("--objects", "3", "--seeds", "1", "--jobs", "2"), records="episodes.jsonl"),
+              ("--objects", "3-10", "--seeds", "10", "--jobs", "2", "--planners", "greedy,lookahead"),
+              ("--objects", "3", "--seeds", "1", "--jobs", "2", "--planners", "greedy,lookahead"),
+              records="episodes.jsonl"),
     Benchmark("compare_methods", "Push+Pick&Place vs Pick&Place robot time", "benchmarks/compare_methods.py",
               ("--objects", "4,6,8,10", "--seeds", "1-5", "--jobs", "2"),
               ("--objects", "3", "--seeds", "1", "--jobs", "2")),

@@ -15,7 +15,6 @@ import argparse
 import hashlib
 import json
 import multiprocessing
-import statistics
 import sys
 from collections.abc import Callable, Generator, Iterable, Sequence
 from concurrent.futures import ProcessPoolExecutor, as_completed
@@ -24,6 +23,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, TextIO, TypeVar
 
+from executive.bench_summary import record_variant, summarise, summary_markdown, variant_of, write_outputs
 from executive.bench_traces import TRACES_DIR, episode_name, run_keeping_failed_trace, store_traces
 from executive.config import load_config
 
@@ -36,6 +36,11 @@ class EpisodeKey:
     method: str
     objects: int
     seed: int
+    planner: str = ""  # push-pick's planner when not the default greedy one (``--planners``)
+
+    @property
+    def variant(self) -> str:
+        return variant_of(self.method, self.planner)
 
 
 def parse_counts(text: str) -> list[int]:
@@ -71,9 +76,10 @@ def scene_digest(objects: Iterable[dict[str, Any]]) -> str:
 
 def run_one(key: EpisodeKey, config_path: str | None) -> dict[str, Any]:
     """One episode in this process; the record appended to episodes.jsonl."""
-    config = load_config(
-        config_path, {"method": key.method, "scenario.n_objects": key.objects, "seed": key.seed}
-    )
+    overrides: dict[str, Any] = {"method": key.method, "scenario.n_objects": key.objects, "seed": key.seed}
+    if key.planner:
+        overrides["planner.push_pick"] = key.planner
+    config = load_config(config_path, overrides)
     summary, result = run_keeping_failed_trace(config)  # a failed episode's trace: <out>/traces/
     initial = result.log.perceptions[0][1] if result.log.perceptions else ()
     summary["scene"] = scene_digest(
@@ -93,7 +99,8 @@ def read_done(path: Path) -> dict[EpisodeKey, dict[str, Any]]:
     for line in path.read_text().splitlines():
         try:
             record = json.loads(line)
-            key = EpisodeKey(record["method"], int(record["objects"]), int(record["seed"]))
+            method, _, planner = record_variant(record).partition(":")
+            key = EpisodeKey(method, int(record["objects"]), int(record["seed"]), planner)
         except (json.JSONDecodeError, KeyError, TypeError, ValueError):
             continue
         done[key] = record
@@ -169,20 +176,24 @@ def sweep(
     jobs: int = 1,
     config_path: Path | None = None,
     methods: Sequence[str] = METHODS,
+    planners: Sequence[str] = ("greedy",),
     progress: TextIO | None = sys.stderr,
     runner: Runner = run_one,
     backend: Backend | None = None,
 ) -> list[Record]:
     """Run the missing episodes of the sweep (appending each), then return every record of it.
 
-    ``backend`` runs them (default: a local pool of ``jobs`` processes; ``jobs`` is unused otherwise);
+    push-pick runs once per planner in ``planners``; ``backend`` runs the episodes (default: a local pool of
+    ``jobs`` processes; ``jobs`` is unused otherwise);
     it is only started when some episode is missing, so a finished sweep does no work and connects to
     nothing.
     """
     load_config(config_path)  # an invalid config fails here, before any episode starts
     out_dir.mkdir(parents=True, exist_ok=True)
     path = out_dir / EPISODES_FILE
-    wanted = [EpisodeKey(m, n, s) for n in counts for s in seeds for m in methods]
+    wanted = [EpisodeKey(m, n, s, "" if m != "push-pick" or p == "greedy" else p)
+              for n in counts for s in seeds for m in methods
+              for p in (planners if m == "push-pick" else ("",))]
     done = read_done(path)
     todo = [k for k in wanted if k not in done]
     config_arg = None if config_path is None else str(config_path)
@@ -200,7 +211,7 @@ def sweep(
     finally:  # end the progress line, also before an error's message
         if progress is not None:
             progress.write("\n")
-    return [done[k] for k in wanted]
+    return [done[k] for k in dict.fromkeys(wanted)]
 
 
 def _progress(stream: TextIO | None, finished: int, total: int) -> None:
@@ -215,115 +226,4 @@ def _progress(stream: TextIO | None, finished: int, total: int) -> None:
 # --- summary ----------------------------------------------------------------------------------------
 
 
-def summarise(records: Sequence[dict[str, Any]]) -> dict[str, Any]:
-    """Per (method, n): mean/median/std robot time and success; per n and overall, the time ratio."""
-    counts = sorted({r["objects"] for r in records})
-    methods = [m for m in METHODS if any(r["method"] == m for r in records)]
-    rows = []
-    for n in counts:
-        row: dict[str, Any] = {"objects": n}
-        for m in methods:
-            times = [r["robot_time_s"] for r in records if r["objects"] == n and r["method"] == m]
-            sorted_share = [r["sorted"] for r in records if r["objects"] == n and r["method"] == m]
-            row[m] = {
-                "episodes": len(times),
-                "mean_s": statistics.fmean(times),
-                "median_s": statistics.median(times),
-                "std_s": statistics.stdev(times) if len(times) > 1 else 0.0,
-                "success_rate": sum(sorted_share) / len(sorted_share),
-            }
-        if {"push-pick", "pick"} <= set(methods):
-            row["ratio"] = row["push-pick"]["mean_s"] / row["pick"]["mean_s"]
-            row["reduction_pct"] = 100.0 * (1.0 - row["ratio"])
-        rows.append(row)
-    totals = {m: sum(r["robot_time_s"] for r in records if r["method"] == m) for m in methods}
-    ratio = totals["push-pick"] / totals["pick"] if {"push-pick", "pick"} <= set(methods) else None
-    pushes = [k for r in records if r["method"] == "push-pick" for k in r.get("objects_moved_per_push", [])]
-    return {
-        "rows": rows,
-        "ratio": ratio,
-        "reduction_pct": None if ratio is None else 100.0 * (1.0 - ratio),
-        "episodes": len(records),
-        "sorted": {m: sum(r["sorted"] for r in records if r["method"] == m) for m in methods},
-        "mean_objects_moved_per_push": statistics.fmean(pushes) if pushes else None,
-        "planning_time_s": {
-            m: sum(r["planning_time_s"] for r in records if r["method"] == m) for m in methods
-        },
-    }
-
-
-def summary_markdown(summary: dict[str, Any]) -> str:
-    lines = [
-        "| n | Push+P&P mean s (median, std) | P&P mean s (median, std) | ratio | reduction | sorted |",
-        "|---|---|---|---|---|---|",
-    ]
-    for row in summary["rows"]:
-        pp, pk = row.get("push-pick"), row.get("pick")
-
-        def cell(stats: dict[str, Any] | None) -> str:
-            if stats is None:
-                return "-"
-            return f"{stats['mean_s']:.1f} ({stats['median_s']:.1f}, {stats['std_s']:.1f})"
-
-        ratio = f"{row['ratio']:.3f}" if "ratio" in row else "-"
-        reduction = f"{row['reduction_pct']:.1f}%" if "reduction_pct" in row else "-"
-        success = " / ".join(
-            f"{100 * stats['success_rate']:.0f}%" for stats in (pp, pk) if stats is not None
-        )
-        lines.append(f"| {row['objects']} | {cell(pp)} | {cell(pk)} | {ratio} | {reduction} | {success} |")
-    if summary["ratio"] is not None:
-        lines.append("")
-        lines.append(
-            f"Overall ratio of Push+P&P to P&P robot time: **{summary['ratio']:.3f}** "
-            f"({summary['reduction_pct']:.1f}% less time); sorted: "
-            + ", ".join(f"{m} {k}/{summary['episodes'] // len(summary['sorted'])}"
-                        for m, k in summary["sorted"].items())
-        )
-    return "\n".join(lines) + "\n"
-
-
-def plot(summary: dict[str, Any], out_dir: Path) -> list[Path]:
-    """Mean task time vs n with std error bars per method, and the ratio: PNG and SVG."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    rows = summary["rows"]
-    n = [r["objects"] for r in rows]
-    figure, (ax_time, ax_ratio) = plt.subplots(
-        2, 1, figsize=(6.4, 6.0), sharex=True, gridspec_kw={"height_ratios": [2, 1]}
-    )
-    for method, label, marker in (("pick", "Pick&Place", "s"), ("push-pick", "Push+Pick&Place", "o")):
-        if not all(method in r for r in rows):
-            continue
-        ax_time.errorbar(
-            n, [r[method]["mean_s"] for r in rows], yerr=[r[method]["std_s"] for r in rows],
-            marker=marker, capsize=3, label=label,
-        )
-    ax_time.set_ylabel("robot time per episode (s)")
-    ax_time.legend()
-    ax_time.grid(alpha=0.3)
-    if all("ratio" in r for r in rows):
-        ax_ratio.plot(n, [r["ratio"] for r in rows], marker="o", color="black", label="this executive")
-        ax_ratio.axhline(0.721, linestyle="--", color="grey", label="paper (0.721)")
-        ax_ratio.axhline(1.0, linestyle=":", color="grey")
-        ax_ratio.legend(fontsize="small")
-    ax_ratio.set_ylabel("Push+P&P / P&P")
-    ax_ratio.set_xlabel("number of objects")
-    ax_ratio.grid(alpha=0.3)
-    figure.tight_layout()
-    paths = [out_dir / "figure.png", out_dir / "figure.svg"]
-    for path in paths:
-        figure.savefig(path, dpi=120)
-    plt.close(figure)
-    return paths
-
-
-def write_outputs(records: Sequence[dict[str, Any]], out_dir: Path) -> dict[str, Any]:
-    summary = summarise(records)
-    (out_dir / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
-    (out_dir / "summary.md").write_text(summary_markdown(summary))
-    plot(summary, out_dir)
-    return summary
-
+__all__ = ["summarise", "summary_markdown", "write_outputs"]  # the summary lives in bench_summary

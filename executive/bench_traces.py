@@ -51,4 +51,6 @@ def store_traces(
 
 
 def episode_name(record: Record) -> str:
-    return f"{record['method']}-n{record['objects']}-seed{record['seed']}"
+    planner = record.get("planner", "")
+    method = record["method"] if planner in ("", "greedy", "pick-only") else f"{record['method']}-{planner}"
+    return f"{method}-n{record['objects']}-seed{record['seed']}"

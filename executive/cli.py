@@ -25,6 +25,7 @@ from executive.report import ActionRecord
 from executive.summary_text import one_line, print_summary
 
 EXIT_INVALID_INPUT = 2
+PUSH_PICK_PLANNERS = ("greedy", "lookahead")  # planner.push_pick
 
 
 def _invalid(message: str) -> int:
@@ -79,6 +80,9 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument("--objects", type=_positive_int, help="number of objects (3-10 in the paper)")
     run.add_argument("--seed", type=_int, help="episode seed: same seed, same scene and run")
     run.add_argument("--method", choices=["push-pick", "pick"], help="Push+Pick&Place or Pick&Place only")
+    run.add_argument("--planner", choices=PUSH_PICK_PLANNERS,
+                     help="push-pick's planner: the paper's greedy search, or the time-aware lookahead "
+                     "(planner.push_pick; default greedy)")
     run.add_argument("--config", type=Path,
                      help="scenario/robot config file (YAML, or JSON if .json); flags override it")
     run.add_argument("--tree", type=Path, help="tree file (default: trees/<method>.yaml)")
@@ -107,6 +111,15 @@ def _counts(text: str) -> list[int]:
     return counts_arg(text)
 
 
+def _planners(text: str) -> list[str]:
+    names = list(dict.fromkeys(part.strip() for part in text.split(",") if part.strip()))
+    unknown = [name for name in names if name not in PUSH_PICK_PLANNERS]
+    if unknown or not names:
+        raise argparse.ArgumentTypeError(f"{', '.join(unknown) or 'nothing given'}: the planners are "
+                                         f"{', '.join(PUSH_PICK_PLANNERS)}")
+    return names
+
+
 def _add_bench(commands: Any) -> None:
     bench = commands.add_parser(
         "bench",
@@ -121,6 +134,9 @@ def _add_bench(commands: Any) -> None:
     bench.add_argument("--jobs", type=_positive_int, default=os.cpu_count() or 1,
                        help="worker processes (default: the number of cores; ignored with --ray)")
     bench.add_argument("--config", type=Path, help="base config (YAML) for every episode")
+    bench.add_argument("--planners", type=_planners, default=["greedy"],
+                       help="push-pick's planners to sweep, e.g. greedy,lookahead (default greedy); each "
+                       "is compared with pick on the same scenes")
     bench.add_argument("--ray", metavar="ADDRESS",
                        help="run each episode as a task on the existing Ray cluster at ADDRESS "
                        "(HOST:6379, ray://HOST:10001 or auto); needs pip install 'executive[ray]'")
@@ -151,7 +167,7 @@ def cmd_bench(args: argparse.Namespace) -> int:
             return invalid(f"--ray: {err}")
     try:
         records = sweep(args.out, args.objects, range(1, args.seeds + 1), args.jobs, args.config,
-                        backend=backend)
+                        planners=args.planners, backend=backend)
     except ConfigError as err:
         return invalid(f"invalid config: {err}")
     except BackendError as err:
@@ -191,6 +207,8 @@ def _overrides(args: argparse.Namespace) -> dict[str, Any]:
         overrides["seed"] = args.seed
     if args.method is not None:
         overrides["method"] = args.method
+    if getattr(args, "planner", None) is not None:
+        overrides["planner.push_pick"] = args.planner
     if getattr(args, "perception", None) is not None:
         overrides["perception"] = args.perception
     for flag, key in (("host", "ur5.host"), ("speed_scale", "ur5.speed_scale")):
@@ -277,6 +295,8 @@ def cmd_run(args: argparse.Namespace) -> int:
     except ConfigError as err:
         return _invalid(f"executive: invalid config: {err}")
     problem = _check_run_paths(args, config) or run_outputs.check(args, config)
+    if args.planner is not None and config.method != "push-pick":
+        problem = f"--planner {args.planner}: only for --method push-pick (pick runs the pick-only baseline)"
     if problem is not None:
         return _invalid(f"executive: {problem}")
 

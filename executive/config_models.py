@@ -175,8 +175,26 @@ class RobotConfig(_Strict):
 CARRY_CLEARANCE_M = 0.02
 
 
+class LookaheadConfig(_Strict):
+    """The time-aware lookahead planner's search (docs/planning.md)."""
+
+    budget_s: float = Field(
+        0.8, gt=0, le=60, description="wall time per decision; the search is anytime and returns the best "
+        "sequence found when it runs out (checked between node expansions)",
+    )
+    max_depth: int = Field(3, ge=1, le=6, description="actions looked ahead")
+    beam_width: int = Field(3, ge=1, le=20, description="nodes of each depth that are expanded further")
+
+
 class PlannerConfig(_Strict):
-    """Knobs of the push+pick planners' action set."""
+    """Which planner the push-pick method uses, and the knobs of its action set."""
+
+    push_pick: Literal["greedy", "lookahead"] = Field(
+        "greedy",
+        description="the planner behind a tree's `planner: push-pick`: the paper's one-step greedy search "
+        "on the distance heuristic, or the time-aware lookahead (docs/planning.md)",
+    )
+    lookahead: LookaheadConfig = LookaheadConfig()
 
     goal_margin_m: float = Field(
         0.005,

@@ -44,12 +44,16 @@ if TYPE_CHECKING:
 
 TREES_DIR = Path(__file__).resolve().parent.parent / "trees"
 DEFAULT_TREES = {"push-pick": "push_pick.yaml", "pick": "pick.yaml"}
-PLANNER_BY_METHOD = {"push-pick": "greedy", "pick": "pick-only"}
 # The tree's own "Time Budget Left?" ends a run at max_sim_time_s; the runner's hard stop is a little
 # later, only for trees without that guard (it preempts whatever runs: outcome time-budget).
 RUNNER_GRACE_S = 30.0
 AT_REST_RADPS = 0.01  # the arm counts as at rest below this joint speed
 SETTLE_LIMIT_S = 2.0  # after the end, the driver gets this long (robot time) to come to rest
+
+
+def method_planner(config: RunConfig) -> str:
+    """The planner a method's tree plans with: push-pick's is configurable, pick's is the baseline."""
+    return config.planner.push_pick if config.method == "push-pick" else "pick-only"
 
 
 def default_tree_path(method: str) -> Path:
@@ -309,7 +313,7 @@ def _summary(
     storage = py_trees.blackboard.Blackboard.storage
     return {
         "method": config.method,
-        "planner": "+".join(log.planners_used()) or PLANNER_BY_METHOD[config.method],
+        "planner": "+".join(log.planners_used()) or method_planner(config),
         "seed": config.seed,
         "objects": len(final.objects),
         "driver": config.driver,

@@ -206,7 +206,8 @@ def test_a_higher_priority_branch_preempts_and_cancels_the_motion() -> None:
 # --- shipped trees -----------------------------------------------------------------------------------
 
 
-@pytest.mark.parametrize(("tree_file", "planner"), [("push_pick.yaml", "greedy"), ("pick.yaml", "pick-only")])
+@pytest.mark.parametrize(("tree_file", "planner"),
+                         [("push_pick.yaml", "push-pick"), ("pick.yaml", "pick-only")])
 def test_shipped_trees_load_and_render_without_a_robot(tree_file: str, planner: str) -> None:
     root = load_tree(TREES / tree_file)
     text = render_text(root)
@@ -264,7 +265,7 @@ def test_error_names_the_nested_node_path() -> None:
     ("node", "expected"),
     [
         ({"type": "Plan", "params": {"planner": "random"}},
-         "t.yaml: root.params.planner: 'random' is not one of greedy, pick-only"),
+         "t.yaml: root.params.planner: 'random' is not one of push-pick, greedy, lookahead, pick-only"),
         ({"type": "StepBudgetLeft", "params": {"max_actions": "ten"}},
          "t.yaml: root.params.max_actions: expected int, got str"),
         ({"type": "StepBudgetLeft", "params": {"max_actions": True}},

@@ -97,7 +97,7 @@ root:
                     name: Act
                     children:
                       - type: Plan
-                        params: {planner: greedy}
+                        params: {planner: push-pick}
                       - type: Fallback
                         name: Execute Or Recover
                         children:
@@ -138,7 +138,7 @@ root:
                                                 - Home
                                                 - *perceive
                                                 - type: Plan
-                                                  params: {planner: greedy, focus: pick}
+                                                  params: {planner: push-pick, focus: pick}
                                                 - PickAndPlace
                                       - type: Sequence
                                         name: Push Instead
@@ -155,7 +155,7 @@ root:
                                                 - Home
                                                 - *perceive
                                                 - type: Plan
-                                                  params: {planner: greedy, focus: push}
+                                                  params: {planner: push-pick, focus: push}
                                                 - *push_action
                           - type: Sequence
                             name: Next Best Action
@@ -169,7 +169,7 @@ root:
                                   children:
                                     - MarkActionFailed
                                     - type: Plan
-                                      params: {planner: greedy}
+                                      params: {planner: push-pick}
                                     - *execute
                           - type: Recovery
                             params: {branch: replan}

@@ -19,7 +19,8 @@ from executive.behaviours.conditions import ACTION_KINDS
 from executive.planning.actions import ActionKey, Planner, PlanningError
 from executive.world import WorldState
 
-PLANNER_NAMES = ("greedy", "pick-only")
+PUSH_PICK_ROLE = "push-pick"  # a tree naming this gets the config's planner.push_pick (greedy or lookahead)
+PLANNER_NAMES = (PUSH_PICK_ROLE, "greedy", "lookahead", "pick-only")
 FOCUS_KINDS = ACTION_KINDS  # a recovery's plan may focus on either kind
 
 
@@ -44,16 +45,23 @@ class Plan(ContextBehaviour):
 
     def setup(self, **kwargs: Any) -> None:
         super().setup(**kwargs)
-        if self.planner_name not in self.context.planners:
+        if self.planner_key not in self.context.planners:
             known = ", ".join(sorted(self.context.planners)) or "none"
-            raise KeyError(f"{self.name}: no planner {self.planner_name!r} in the context (have: {known})")
+            raise KeyError(f"{self.name}: no planner {self.planner_key!r} in the context (have: {known})")
         self._blackboard.unset(PLAN_KEY)
         self._blackboard.unset(EXCLUDED_KEY)
         self._blackboard.unset(PLANNING_FAILURE_KEY)
 
     @property
+    def planner_key(self) -> str:
+        """The planner this node asks: the one named in the tree, or the config's for the push-pick role."""
+        if self.planner_name == PUSH_PICK_ROLE:
+            return self.context.config.planner.push_pick
+        return self.planner_name
+
+    @property
     def planner(self) -> Planner:
-        return self.context.planners[self.planner_name]
+        return self.context.planners[self.planner_key]
 
     def initialise(self) -> None:
         # A failed attempt must not leave the previous action around for the execution branch.
@@ -68,8 +76,8 @@ class Plan(ContextBehaviour):
         try:
             plan = self.planner.plan(world, self.context.rng, excluded)
         except PlanningError as err:
-            self._blackboard.set(PLANNING_FAILURE_KEY, f"{self.planner_name} planner: {err}")
-            return self.fail(f"{self.planner_name} planner: {err}")
+            self._blackboard.set(PLANNING_FAILURE_KEY, f"{self.planner_key} planner: {err}")
+            return self.fail(f"{self.planner_key} planner: {err}")
         self._blackboard.unset(PLANNING_FAILURE_KEY)
         self._blackboard.set(PLAN_KEY, plan)
         self.context.log.record_plan(plan, heuristic_before, self.now_s())

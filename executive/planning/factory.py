@@ -13,11 +13,13 @@ from executive.motion.generator import MotionGenerator
 from executive.motion.kinematics import UR5Kinematics
 from executive.motion.self_collision import SelfCollision
 from executive.planning.actions import Planner
+from executive.planning.durations import ActionTimer
 from executive.planning.feasibility import ReachabilityCheck, TableClearance
 from executive.planning.footprint import ArmFootprint
 from executive.planning.grasp import FingerClearance
 from executive.planning.greedy import GreedyPlanner
 from executive.planning.keyframes import KeyframeBuilder
+from executive.planning.lookahead import LookaheadPlanner
 from executive.planning.pick_only import PickOnlyPlanner
 from executive.planning.predict import PushPredictor
 from executive.planning.push_lines import PushLines
@@ -68,7 +70,9 @@ def make_planners(
     motion: MotionGenerator,
     push_params: PushModelParams | None = None,
 ) -> dict[str, Planner]:
-    """``{"greedy": Push+Pick&Place, "pick-only": Pick&Place}``."""
+    """``{"greedy": the paper's Push+Pick&Place, "lookahead": the time-aware one, "pick-only": Pick&Place}``.
+
+    The lookahead planner shares the greedy one's candidates and predictor (and so its caches)."""
     home = np.asarray(config.robot.home_joints_rad, dtype=np.float64)
     keyframes = make_keyframes(config, T_table_base, motion.kinematics)
     geometry = ArmGeometry()
@@ -78,9 +82,9 @@ def make_planners(
     )
     clearance = FingerClearance(keyframes, config.object_spec.radius_m)
     push = make_push_model(config, T_table_base, motion.kinematics, keyframes, push_params, geometry)
+    greedy = GreedyPlanner(keyframes, push.predictor, feasibility, config, push.lines, clearance=clearance)
     return {
-        "greedy": GreedyPlanner(
-            keyframes, push.predictor, feasibility, config, push.lines, clearance=clearance
-        ),
+        "greedy": greedy,
+        "lookahead": LookaheadPlanner(greedy, ActionTimer(motion, config, feasibility), config),
         "pick-only": PickOnlyPlanner(keyframes, feasibility, config, clearance=clearance),
     }

@@ -155,6 +155,10 @@ class GreedyPlanner:
             return False
         return True
 
+    def is_safe(self, world: WorldState, candidate: ScoredAction) -> bool:
+        """Whether a candidate passes this planner's safety rules (the lookahead planner shares them)."""
+        return self._safe(world, candidate)
+
     def _first_feasible(self, ranked: list[ScoredAction]) -> int | None:
         """Index of the best-ranked candidate the arm can execute; the check runs best first and stops."""
         for index, candidate in enumerate(ranked):

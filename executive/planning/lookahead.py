@@ -1,0 +1,207 @@
+"""A time-aware lookahead planner: beam search over action sequences, scored in predicted robot time.
+
+The paper's greedy planner takes the action that lowers the distance heuristic most, whatever it
+costs in time, and looks one step ahead. This planner uses the same actions and the same predictions
+(greedy's candidates: a pick-and-place and the pushes of every misplaced object, predicted with
+pymunk, the same safety filter) but scores a *sequence* by what the report measures:
+
+    f = robot time of its actions (ruckig durations home to home, plus a perception each)
+        + remaining estimate (each object still misplaced: one pick-and-place of typical duration)
+
+so a push pays off only if the time it saves later (objects sorted, or set up for a cheap next push)
+beats its own duration. The search is a beam search, deepened level by level while the decision's
+wall-time budget lasts (anytime: the deepest completed level decides; the budget is checked between
+node expansions). Expansions of predicted tables are cached and reused by later decisions when the
+perceived table matches a predicted one within a few millimetres, so the next decision after a pick
+starts where this one stopped. When no candidate is safe and feasible it falls back to the greedy
+planner, whose unblocking and relaxed rules then apply.
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+
+from executive.config import RunConfig
+from executive.motion.trajectory import TrajectoryError
+from executive.planning.actions import ActionKey, Plan, PlanningError, ScoredAction
+from executive.planning.durations import ActionTimer
+from executive.planning.greedy import GreedyPlanner
+from executive.world import WorldState
+
+log = logging.getLogger(__name__)
+
+CACHE_MATCH_M = 0.005  # a table matches a cached one when every object is this close to its twin
+CACHE_LIMIT = 400  # cached expansions kept (oldest dropped first)
+HEURISTIC_TIE_S_PER_M = 1.0  # among equal times, prefer the table nearer sorted (1 s per metre)
+
+
+@dataclass(frozen=True)
+class Child:
+    """One scored action from a table: where it leaves the objects and what it costs."""
+
+    scored: ScoredAction
+    duration_s: float
+
+
+@dataclass(frozen=True)
+class Node:
+    world: WorldState
+    first: int  # index of the root child this sequence starts with
+    time_s: float  # robot time of the sequence so far
+    depth: int
+
+    def done(self) -> bool:
+        return self.world.all_sorted()
+
+
+@dataclass(frozen=True)
+class SearchStats:
+    """What the last decision did (reported in the plan's log and tests)."""
+
+    depth_completed: int
+    expansions: int
+    cache_hits: int
+    budget_exhausted: bool
+
+
+class LookaheadPlanner:
+    name = "lookahead"
+
+    def __init__(
+        self,
+        greedy: GreedyPlanner,
+        timer: ActionTimer,
+        config: RunConfig,
+        clock: Callable[[], float] = time.perf_counter,
+        name: str = "lookahead",
+    ) -> None:
+        self.name = name
+        self._greedy = greedy
+        self._timer = timer
+        self._settings = config.planner.lookahead
+        self._clock = clock
+        self._cache: list[tuple[WorldState, tuple[Child, ...]]] = []
+        self.last_stats = SearchStats(0, 0, 0, False)
+
+    def plan(
+        self, world: WorldState, rng: np.random.Generator, excluded: frozenset[ActionKey] = frozenset()
+    ) -> Plan:
+        started = self._clock()
+        t0 = time.perf_counter()
+        if world.all_sorted():
+            raise PlanningError("every object is already in its goal region")
+        roots = self._expand(world, rng, excluded, use_cache=False)
+        if not roots:
+            plan = self._greedy.plan(world, rng, excluded)  # its relaxed rules and unblocking moves
+            return Plan(plan.chosen, plan.candidates, self.name, time.perf_counter() - t0)
+        pick_s = self._typical_pick_s(roots)
+        best = [self._f(Node(c.scored.predicted, i, c.duration_s, 1), pick_s) for i, c in enumerate(roots)]
+        frontier = [Node(c.scored.predicted, i, c.duration_s, 1) for i, c in enumerate(roots)]
+        expansions, hits, exhausted, depth = 1, 0, False, 1
+        deadline = started + self._settings.budget_s
+        while depth < self._settings.max_depth and not exhausted:
+            open_nodes = sorted((n for n in frontier if not n.done()), key=lambda n: self._f(n, pick_s))
+            if not open_nodes:
+                break
+            level: list[Node] = []
+            level_best = list(best)
+            for node in open_nodes[: self._settings.beam_width]:
+                if self._clock() >= deadline:
+                    exhausted = True
+                    break
+                cached = self._lookup(node.world)
+                children = cached if cached is not None else self._expand(node.world, rng, excluded)
+                hits += cached is not None
+                expansions += cached is None
+                if not children:  # a dead end: nothing safe and feasible from there
+                    continue
+                for child in children:
+                    successor = Node(child.scored.predicted, node.first, node.time_s + child.duration_s,
+                                     node.depth + 1)
+                    level.append(successor)
+                    score = self._f(successor, pick_s)
+                    level_best[node.first] = min(level_best[node.first], score)
+            if exhausted:
+                break  # an incomplete level would favour the sequences it happened to reach
+            # A root child whose subtree was looked into is scored by its best sequence; the others keep
+            # their one-step score (they were not worth expanding at this beam width).
+            best, frontier, depth = level_best, [n for n in frontier if n.done()] + level, depth + 1
+        self.last_stats = SearchStats(depth, expansions, hits, exhausted)
+        order = sorted(range(len(roots)), key=lambda i: (best[i], roots[i].scored.action.kind != "pick",
+                                                         roots[i].scored.action.object_id))
+        ranked = tuple(roots[i].scored for i in order)
+        log.debug("lookahead: depth %d, %d expansions (%d cached), best %.2f s", depth, expansions, hits,
+                  best[order[0]])
+        return Plan(ranked[0], ranked, self.name, time.perf_counter() - t0)
+
+    # -- scoring ----------------------------------------------------------------------------------
+
+    def _f(self, node: Node, pick_s: float) -> float:
+        world = node.world
+        return node.time_s + len(world.misplaced()) * pick_s + HEURISTIC_TIE_S_PER_M * world.heuristic()
+
+    @staticmethod
+    def _typical_pick_s(children: tuple[Child, ...]) -> float:
+        """What finishing one misplaced object costs: the median pick-and-place from this table."""
+        picks = sorted(c.duration_s for c in children if c.scored.action.kind == "pick")
+        if not picks:
+            return min(c.duration_s for c in children)
+        return picks[len(picks) // 2]
+
+    # -- expansion --------------------------------------------------------------------------------
+
+    def _expand(
+        self,
+        world: WorldState,
+        rng: np.random.Generator,
+        excluded: frozenset[ActionKey],
+        use_cache: bool = True,
+    ) -> tuple[Child, ...]:
+        """Greedy's safe candidates from ``world`` with their durations; infeasible ones dropped."""
+        children = []
+        for scored in self._greedy.candidates(world, rng, excluded):
+            if not self._greedy.is_safe(world, scored):
+                continue
+            if scored.predicted_heuristic > world.heuristic() + 1e-6 and scored.action.kind == "pick":
+                continue  # a pick that makes things worse is never part of a good sequence
+            try:
+                duration = self._timer.duration(scored.action).total_s
+            except TrajectoryError as err:
+                log.debug("%s of object %d infeasible: %s", scored.action.kind, scored.action.object_id, err)
+                continue
+            children.append(Child(scored, duration))
+        result = tuple(children)
+        if use_cache:
+            self._remember(world, result)
+        return result
+
+    def _remember(self, world: WorldState, children: tuple[Child, ...]) -> None:
+        self._cache.append((world, children))
+        if len(self._cache) > CACHE_LIMIT:
+            del self._cache[0]
+
+    def _lookup(self, world: WorldState) -> tuple[Child, ...] | None:
+        for cached, children in reversed(self._cache):
+            if _same_table(cached, world):
+                return children
+        return None
+
+
+def _same_table(a: WorldState, b: WorldState) -> bool:
+    """Every object of ``a`` has a twin of its colour in ``b`` within CACHE_MATCH_M (ids may differ)."""
+    if len(a.objects) != len(b.objects):
+        return False
+    unmatched = list(b.objects)
+    for obj in a.objects:
+        twin = next((o for o in unmatched if o.colour == obj.colour
+                     and math.dist(o.p_table_object, obj.p_table_object) <= CACHE_MATCH_M), None)
+        if twin is None:
+            return False
+        unmatched.remove(twin)
+    return True
