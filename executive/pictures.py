@@ -23,7 +23,7 @@ from numpy.typing import NDArray
 from PIL import Image
 
 from executive.geometry import invert
-from executive.perception.pybullet_camera import SimulationView, T_world_camera
+from executive.perception.pybullet_camera import SimulationView, T_world_camera, render_tiny
 
 EYE_M = (1.85, -1.30, 1.75)
 """Camera position, table frame: beyond the table's far corner on the robot's right, 2.4 m from the
@@ -164,15 +164,7 @@ class EpisodePictures:
         """The view as a BGR image (OpenCV's order, which both the PNGs and the MP4 take)."""
         w, h = self._size
         try:
-            _, _, rgba, _, _ = p.getCameraImage(
-                w,
-                h,
-                viewMatrix=self._view,
-                projectionMatrix=self._projection,
-                renderer=p.ER_TINY_RENDERER,
-                flags=p.ER_NO_SEGMENTATION_MASK,
-                physicsClientId=self._sim.client_id,
-            )
+            rgba, _ = render_tiny(self._sim.client_id, w, h, self._view, self._projection)
         except p.error as err:
             raise PicturesError(f"pictures: render of the {what} failed: {err}") from None
         rgb = np.asarray(rgba, dtype=np.uint8).reshape(h, w, 4)[:, :, :3]

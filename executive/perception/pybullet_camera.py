@@ -9,7 +9,7 @@ from the generator the episode passes in, so a seeded episode sees the same nois
 from __future__ import annotations
 
 from dataclasses import replace
-from typing import Protocol
+from typing import Any, Protocol
 
 import numpy as np
 import pybullet as p
@@ -64,6 +64,22 @@ def kinect_depth(depth_m: NDArray[np.float32], rng: np.random.Generator) -> NDAr
     return np.where(valid, out, 0.0).astype(np.float32)
 
 
+def render_tiny(
+    client_id: int, width_px: int, height_px: int, view: list[float], projection: list[float]
+) -> tuple[Any, Any]:
+    """(RGBA, depth buffer) from PyBullet's software renderer (no display, no GPU); raises pybullet.error."""
+    _, _, rgba, depth_buffer, _ = p.getCameraImage(
+        width_px,
+        height_px,
+        viewMatrix=view,
+        projectionMatrix=projection,
+        renderer=p.ER_TINY_RENDERER,
+        flags=p.ER_NO_SEGMENTATION_MASK,
+        physicsClientId=client_id,
+    )
+    return rgba, depth_buffer
+
+
 class PyBulletCamera:
     """A :class:`FrameSource` rendering the driver's own simulation."""
 
@@ -92,15 +108,8 @@ class PyBulletCamera:
     def capture(self) -> RGBDFrame:
         cfg = self._config
         try:
-            _, _, rgba, depth_buffer, _ = p.getCameraImage(
-                cfg.width_px,
-                cfg.height_px,
-                viewMatrix=self._view,
-                projectionMatrix=self._projection,
-                renderer=p.ER_TINY_RENDERER,
-                flags=p.ER_NO_SEGMENTATION_MASK,
-                physicsClientId=self._sim.client_id,
-            )
+            rgba, depth_buffer = render_tiny(self._sim.client_id, cfg.width_px, cfg.height_px, self._view,
+                                             self._projection)
         except p.error as err:
             raise FrameError(f"pybullet camera: render failed: {err}") from None
         h, w = cfg.height_px, cfg.width_px
