@@ -146,3 +146,12 @@ def test_a_live_episode_streams_every_tick_to_an_open_page(live: LiveServer) -> 
     ticks = [r for r in records if r["type"] == "tick"]
     assert len(ticks) == records[-1]["ticks"] > 10
     assert records[-1]["summary"]["outcome"] == result.summary["outcome"] == "sorted"
+
+
+def test_run_serve_from_the_cli_prints_a_loopback_address(capsys: pytest.CaptureFixture[str]) -> None:
+    from executive.cli import main
+
+    assert main(["run", "--objects", "3", "--seed", "2", "--perception", "truth", "--method", "pick",
+                 "--quiet", "--serve", "--serve-port", "0"]) == 0
+    err = capsys.readouterr().err
+    assert "executive: live view at http://127.0.0.1:" in err and "warning" not in err
