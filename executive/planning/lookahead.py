@@ -110,7 +110,6 @@ class LookaheadPlanner:
             if not open_nodes:
                 break
             level: list[Node] = []
-            level_best = list(best)
             for node in open_nodes[: self._settings.beam_width]:
                 if self._clock() >= deadline:
                     exhausted = True
@@ -119,19 +118,18 @@ class LookaheadPlanner:
                 children = cached if cached is not None else self._expand(node.world, rng, excluded)
                 hits += cached is not None
                 expansions += cached is None
-                if not children:  # a dead end: nothing safe and feasible from there
-                    continue
-                for child in children:
-                    successor = Node(child.scored.predicted, node.first, node.time_s + child.duration_s,
-                                     node.depth + 1)
-                    level.append(successor)
-                    score = self._f(successor, pick_s)
-                    level_best[node.first] = min(level_best[node.first], score)
+                level.extend(Node(c.scored.predicted, node.first, node.time_s + c.duration_s, node.depth + 1)
+                             for c in children)  # none: a dead end, nothing safe and feasible from there
             if exhausted:
                 break  # an incomplete level would favour the sequences it happened to reach
-            # A root child whose subtree was looked into is scored by its best sequence; the others keep
-            # their one-step score (they were not worth expanding at this beam width).
-            best, frontier, depth = level_best, [n for n in frontier if n.done()] + level, depth + 1
+            finished = [n for n in frontier if n.done()]
+            # A root child whose sequences were looked into is scored by the best of them (finished ones
+            # included); the others keep their one-step score (not worth expanding at this beam width).
+            backed_up: dict[int, float] = {}
+            for n in (*finished, *level):
+                backed_up[n.first] = min(backed_up.get(n.first, math.inf), self._f(n, pick_s))
+            best = [backed_up.get(i, score) for i, score in enumerate(best)]
+            frontier, depth = finished + level, depth + 1
         self.last_stats = SearchStats(depth, expansions, hits, exhausted)
         order = sorted(range(len(roots)), key=lambda i: (best[i], roots[i].scored.action.kind != "pick",
                                                          roots[i].scored.action.object_id))
