@@ -10,10 +10,14 @@ from __future__ import annotations
 
 from collections.abc import Callable, Generator, Iterable
 from pathlib import Path
-from typing import Any, TypeVar
+from typing import TYPE_CHECKING, Any, TypeVar
 
+from executive.bench_summary import record_variant
 from executive.config import RunConfig
 from executive.tracing import ListSink
+
+if TYPE_CHECKING:
+    from executive.episode import EpisodeResult
 
 TRACE_LINES_KEY = "_trace_lines"  # in a worker's record only; replaced by "trace" (the file) when stored
 TRACES_DIR = "traces"
@@ -22,7 +26,7 @@ K = TypeVar("K")
 Record = dict[str, Any]
 
 
-def run_keeping_failed_trace(config: RunConfig) -> tuple[Record, Any]:
+def run_keeping_failed_trace(config: RunConfig) -> tuple[Record, EpisodeResult]:
     """``run_episode(config)`` with its trace recorded: (summary, with the trace's lines under
     TRACE_LINES_KEY when it did not end sorted; the EpisodeResult)."""
     from executive.episode import run_episode
@@ -51,6 +55,5 @@ def store_traces(
 
 
 def episode_name(record: Record) -> str:
-    planner = record.get("planner", "")
-    method = record["method"] if planner in ("", "greedy", "pick-only") else f"{record['method']}-{planner}"
-    return f"{method}-n{record['objects']}-seed{record['seed']}"
+    variant = record_variant(record).replace(":", "-")  # push-pick, push-pick-lookahead, pick
+    return f"{variant}-n{record['objects']}-seed{record['seed']}"

@@ -16,16 +16,16 @@ import sys
 import threading
 from collections.abc import Iterator
 from pathlib import Path
-from typing import Any, NoReturn
+from typing import Any, NoReturn, get_args
 
 from executive import run_outputs, trace_viewer, tree_render
-from executive.config import ConfigError, RunConfig, load_config
+from executive.config import ConfigError, PlannerConfig, RunConfig, load_config
 from executive.faults import FAULT_KINDS, FaultSpec, FaultSpecError, parse_fault
 from executive.report import ActionRecord
 from executive.summary_text import one_line, print_summary
 
 EXIT_INVALID_INPUT = 2
-PUSH_PICK_PLANNERS = ("greedy", "lookahead")  # planner.push_pick
+PUSH_PICK_PLANNERS: tuple[str, ...] = get_args(PlannerConfig.model_fields["push_pick"].annotation)
 
 
 def _invalid(message: str) -> int:

@@ -54,7 +54,6 @@ class Node:
     world: WorldState
     first: int  # index of the root child this sequence starts with
     time_s: float  # robot time of the sequence so far
-    depth: int
 
     def done(self) -> bool:
         return self.world.all_sorted()
@@ -71,8 +70,6 @@ class SearchStats:
 
 
 class LookaheadPlanner:
-    name = "lookahead"
-
     def __init__(
         self,
         greedy: GreedyPlanner,
@@ -101,8 +98,8 @@ class LookaheadPlanner:
             plan = self._greedy.plan(world, rng, excluded)  # its relaxed rules and unblocking moves
             return Plan(plan.chosen, plan.candidates, self.name, time.perf_counter() - t0)
         pick_s = self._typical_pick_s(roots)
-        best = [self._f(Node(c.scored.predicted, i, c.duration_s, 1), pick_s) for i, c in enumerate(roots)]
-        frontier = [Node(c.scored.predicted, i, c.duration_s, 1) for i, c in enumerate(roots)]
+        frontier = [Node(c.scored.predicted, i, c.duration_s) for i, c in enumerate(roots)]
+        best = [self._f(n, pick_s) for n in frontier]
         expansions, hits, exhausted, depth = 1, 0, False, 1
         deadline = started + self._settings.budget_s
         while depth < self._settings.max_depth and not exhausted:
@@ -118,7 +115,7 @@ class LookaheadPlanner:
                 children = cached if cached is not None else self._expand(node.world, rng, excluded)
                 hits += cached is not None
                 expansions += cached is None
-                level.extend(Node(c.scored.predicted, node.first, node.time_s + c.duration_s, node.depth + 1)
+                level.extend(Node(c.scored.predicted, node.first, node.time_s + c.duration_s)
                              for c in children)  # none: a dead end, nothing safe and feasible from there
             if exhausted:
                 break  # an incomplete level would favour the sequences it happened to reach
