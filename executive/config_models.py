@@ -12,8 +12,11 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Literal
 
-from pydantic import BaseModel, ConfigDict, Field, field_validator, model_validator
+from pydantic import Field, field_validator, model_validator
 
+from executive.config_planner import LookaheadConfig as LookaheadConfig
+from executive.config_planner import PlannerConfig as PlannerConfig
+from executive.config_planner import _Strict as _Strict
 from executive.faults import FaultKind
 from executive.world import Colour
 
@@ -22,11 +25,6 @@ MIN_OBJECTS, MAX_OBJECTS = 1, 20
 
 class ConfigError(ValueError):
     """Invalid configuration; the message names the field and the reason."""
-
-
-class _Strict(BaseModel):
-    # NaN and infinities are refused everywhere: no size, time, rate or position is meaningful as one.
-    model_config = ConfigDict(extra="forbid", frozen=True, allow_inf_nan=False)
 
 
 class Area(_Strict):
@@ -152,6 +150,12 @@ class RobotConfig(_Strict):
         (0.0, -1.9, 1.9, -1.571, 1.571, 0.0),
         description="IK seed for push keyframes: elbow up, wrist up, so the wrist stays above the table",
     )
+    push_rest_joints_rad: tuple[float, float, float, float, float, float] | None = Field(
+        (-0.4, -1.9, 1.9, -0.4, 1.0, -1.571),
+        description="where the arm waits after a push (tool level, arm raised, out of the camera's view): "
+        "half-way to the next push, so consecutive pushes skip the wrist's half-turn to home and back "
+        "(docs/planning.md); None: home after every action, as the paper",
+    )
     control_rate_hz: float = Field(125.0, gt=0)
     limits: MotionLimits = MotionLimits()
     gripper: GripperConfig = GripperConfig()
@@ -173,50 +177,6 @@ class RobotConfig(_Strict):
 # A carried object rises by exactly the pregrasp lift. With the reference's 0.10 m its bottom passes 1.5 cm
 # below the tops of 0.115 m objects and knocks over any it is carried across (seen in PyBullet).
 CARRY_CLEARANCE_M = 0.02
-
-
-class LookaheadConfig(_Strict):
-    """The time-aware lookahead planner's search (docs/planning.md)."""
-
-    budget_s: float = Field(
-        0.8, gt=0, le=60, description="wall time per decision; the search is anytime and returns the best "
-        "sequence found when it runs out (checked between node expansions)",
-    )
-    max_depth: int = Field(3, ge=1, le=6, description="actions looked ahead")
-    beam_width: int = Field(3, ge=1, le=20, description="nodes of each depth that are expanded further")
-
-
-class PlannerConfig(_Strict):
-    """Which planner the push-pick method uses, and the knobs of its action set."""
-
-    push_pick: Literal["greedy", "lookahead"] = Field(
-        "greedy",
-        description="the planner behind a tree's `planner: push-pick`: the paper's one-step greedy search "
-        "on the distance heuristic, or the time-aware lookahead (docs/planning.md)",
-    )
-    lookahead: LookaheadConfig = LookaheadConfig()
-
-    goal_margin_m: float = Field(
-        0.005,
-        ge=0,
-        description="the executive aims for goal regions this much smaller than the true ones, so that a "
-        "perception error of a few mm cannot call an object on the border sorted",
-    )
-
-    push_contact_offsets_m: tuple[float, ...] = Field(
-        (0.05,),
-        min_length=1,
-        description="pushes offered per object: where along tool z (out from tool0) the arm meets it; "
-        "0.05 is the middle of the gripper palm's flat face, 0.13 the open fingers, negative the wrist",
-    )
-
-    @field_validator("push_contact_offsets_m")
-    @classmethod
-    def _on_the_arm(cls, v: tuple[float, ...]) -> tuple[float, ...]:
-        for offset in v:
-            if not -0.25 <= offset <= 0.16:
-                raise ValueError(f"{offset} m is off the arm's footprint (-0.25 to 0.16 m from tool0)")
-        return v
 
 
 class PredictionConfig(_Strict):

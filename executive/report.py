@@ -34,6 +34,7 @@ class ActionRecord:
     motions: list[tuple[str, float]] = field(default_factory=list)
     failure: str | None = None
     p_table_predicted: dict[int, tuple[float, float]] = field(default_factory=dict)
+    planned_on: str = "perception"  # or "prediction": chained on the last pick's predicted table
 
     def line(self) -> str:
         achieved = "?" if self.achieved_heuristic is None else f"{self.achieved_heuristic:.3f}"
@@ -73,6 +74,7 @@ class EpisodeLog:
     recoveries: list[RecoveryRecord] = field(default_factory=list)
     abort_reason: str | None = None  # the typed reason of the first Abort, if the tree gave up
     abort_detail: str = ""
+    on_prediction: bool = False  # the table on the blackboard is a pick's prediction, not a perception
 
     def record_recovery(self, branch: str, node: str, detail: str, t_s: float) -> None:
         self.recoveries.append(RecoveryRecord(t_s, branch, node, detail))
@@ -95,6 +97,7 @@ class EpisodeLog:
             last.achieved_heuristic = heuristic
             last.objects_moved = _count_moved(self.perceptions[-1][1], objects) if self.perceptions else None
         self.perceptions.append((t_s, objects))
+        self.on_prediction = False
 
     def record_plan(self, plan: Plan, heuristic_before: float, t_s: float) -> None:
         self.planning_time_s += plan.planning_time_s
@@ -111,6 +114,7 @@ class EpisodeLog:
                 candidates=len(plan.candidates),
                 planner=plan.planner,
                 p_table_predicted={o.object_id: o.p_table_object for o in plan.chosen.predicted.objects},
+                planned_on="prediction" if self.on_prediction else "perception",
             )
         )
 
@@ -152,6 +156,7 @@ class EpisodeLog:
                 "robot_time_s": r.robot_time_s,
                 "planning_time_s": r.planning_time_s,
                 "failure": r.failure,
+                "planned_on": r.planned_on,
             }
             for r in self.actions
         ]

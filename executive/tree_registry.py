@@ -37,11 +37,14 @@ from executive.behaviours import (
     OnlyGivenUpLeft,
     Perceive,
     PickAndPlace,
+    PickWentAsPlanned,
     PlaceHeldObject,
     Plan,
     PlanningFailed,
+    PlanOnPrediction,
     Push,
     Recovery,
+    Rest,
     Retract,
     RetryExcluded,
     RobotReady,
@@ -114,6 +117,15 @@ BEHAVIOURS: dict[str, BehaviourType] = {
     "Retract": BehaviourType(Retract, "straight up after the push", _TIMEOUT),
     "PickAndPlace": BehaviourType(PickAndPlace, "overhead pick, carry, place, release", _TIMEOUT),
     "Home": BehaviourType(Home, "joint move to the home posture", _TIMEOUT),
+    "Rest": BehaviourType(
+        Rest, "joint move to the push rest after a push that went through, else home", _TIMEOUT
+    ),
+    "PickWentAsPlanned": BehaviourType(
+        PickWentAsPlanned, "SUCCESS iff the next action may be planned on the last pick's prediction"
+    ),
+    "PlanOnPrediction": BehaviourType(
+        PlanOnPrediction, "put the last plan's predicted table on the blackboard (no perception)"
+    ),
     "LiftClear": BehaviourType(LiftClear, "recovery: lift straight up unless already clear", _TIMEOUT),
     "MarkActionFailed": BehaviourType(
         MarkActionFailed, "recovery: exclude the failed action from planning until an action succeeds"

@@ -216,15 +216,18 @@ class ScriptedPlanner:
         self.plans = list(plans)
         self.worlds: list[WorldState] = []
         self.excluded: list[frozenset[ActionKey]] = []
+        self.starts: list[JointVector | None] = []
 
     def plan(
-        self, world: WorldState, rng: np.random.Generator, excluded: frozenset[ActionKey] = frozenset()
+        self, world: WorldState, rng: np.random.Generator, excluded: frozenset[ActionKey] = frozenset(),
+        q_start: JointVector | None = None,
     ) -> Plan:
         if len(self.worlds) >= len(self.plans):
             raise PlanningError(f"script exhausted after {len(self.plans)} plans")
         entry = self.plans[len(self.worlds)]
         self.worlds.append(world)
         self.excluded.append(excluded)
+        self.starts.append(q_start)
         if isinstance(entry, PlanningError):
             raise entry
         return entry

@@ -18,7 +18,7 @@ from fakes import make_context, make_driver, plan_of
 
 import executive.episode as episode
 from executive.behaviours.base import PLAN_KEY
-from executive.behaviours.motion import Approach, Home, MotionBehaviour, Push, Retract, StepChain
+from executive.behaviours.motion import Approach, Home, MotionBehaviour, Push, Rest, Retract, StepChain
 from executive.behaviours.pick_place import PickAndPlace
 from executive.config import RunConfig, load_config
 from executive.motion.generator import MotionGenerator
@@ -75,9 +75,10 @@ def chain_of(setup: Setup, action: Action, predicted: WorldState, gripper_known_
     config = setup.config
     py_trees.blackboard.Blackboard.set(PLAN_KEY, plan_of(action, predicted))
     context = make_context(config, make_driver(config))
+    context.log.record_plan(plan_of(action, predicted), 0.0, 0.0)  # what Rest reads: the last action
     behaviours: list[MotionBehaviour]
     if isinstance(action, PushAction):
-        behaviours = [Approach(), Push(), Retract(), Home()]
+        behaviours = [Approach(), Push(), Retract(), Rest()]  # the push rest, or home if it sorts all
     else:
         pick = PickAndPlace()
         pick.gripper_known_open = gripper_known_open
@@ -112,7 +113,9 @@ def test_segments_match_the_trajectories_the_behaviours_build(setup: Setup) -> N
     for action, predicted in cases:
         for known_open in (False, True) if isinstance(action, PickPlaceAction) else (True,):
             chain = chain_of(setup, action, predicted, known_open)
-            estimate = setup.timer.duration(action, gripper_known_open=known_open)
+            estimate = setup.timer.duration(
+                action, gripper_known_open=known_open, ends_run=predicted.all_sorted()
+            )
             steps = [(step.label, step.duration_s) for step in chain.steps]
             assert [label for label, _ in estimate.segments] == [label for label, _ in steps]
             for (label, predicted_s), (_, built_s) in zip(estimate.segments, steps, strict=True):
@@ -177,9 +180,10 @@ class RecordingPlanner:
         self.name = inner.name
 
     def plan(
-        self, world: WorldState, rng: np.random.Generator, excluded: frozenset[Any] = frozenset()
+        self, world: WorldState, rng: np.random.Generator, excluded: frozenset[Any] = frozenset(),
+        q_start: Any = None,
     ) -> Plan:
-        plan = self._inner.plan(world, rng, excluded)
+        plan = self._inner.plan(world, rng, excluded, q_start)
         self._plans.append(plan)
         return plan
 
@@ -221,13 +225,24 @@ def test_estimates_against_executed_robot_time(monkeypatch: pytest.MonkeyPatch) 
     timer = ActionTimer(made["motion"], config, made["feasibility"])
     step_s = 1.0 / config.physics_rate_hz
     picks_done = 0
+    q_start, perceived = None, True
+    # The tree: the push to the push rest, the first pick chained on (no rest, no perception), the
+    # last one home (it sorts the table).
+    assert [r.motions[-1][0] for r in records] == ["rest", "linear up from place", "home"]
     print()
     for plan, record, logged in zip(plans, records, summary["action_log"], strict=True):
         action = plan.chosen.action
         assert (action.kind, action.object_id) == (record.kind, record.object_id)
-        # The Pick And Place node opens first unless its own last pick left the gripper open.
-        estimate = timer.duration(action, gripper_known_open=picks_done > 0)
+        # The Pick And Place node opens first unless its own last pick left the gripper open. The
+        # first action starts at home after a perception; a chained one where the pick before it ended.
+        rests = record.motions[-1][0] in ("home", "rest")
+        estimate = timer.duration(
+            action, gripper_known_open=picks_done > 0, q_start=q_start, perceive=perceived,
+            to_rest=rests, ends_run=plan.chosen.predicted.all_sorted(),
+        )
         picks_done += isinstance(action, PickPlaceAction)
+        q_start = timer.rest_after(action) if rests else timer.end_joints(action)
+        perceived = rests
         assert [label for label, _ in estimate.segments] == [label for label, _ in record.motions]
         for (label, predicted_s), (_, executed_s) in zip(estimate.segments, record.motions, strict=True):
             if label in GRIPPER_LABELS:

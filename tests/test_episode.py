@@ -31,10 +31,14 @@ def test_four_objects_end_sorted_in_bounded_simulated_time(method: str) -> None:
     assert summary["sorted"] is True and summary["misplaced"] == []
     assert summary["sim_time_s"] < config.max_sim_time_s
     assert sum(summary["actions"].values()) <= config.max_actions
-    # Timing model: every motion, plus a fixed charge per perception (one per action, one at the end).
+    # Timing model: every motion, plus a fixed charge per perception (one per action planned on a
+    # perception, one at the end; actions chained on a pick's prediction are not perceived before).
     motion_s = sum(a["robot_time_s"] for a in summary["action_log"])
     assert summary["motion_time_s"] == pytest.approx(motion_s, abs=1e-3)
-    assert summary["perceptions"] == len(result.log.actions) + 1
+    perceived = [a for a in summary["action_log"] if a["planned_on"] == "perception"]
+    assert summary["perceptions"] == len(perceived) + 1
+    if method == "pick":  # the paper's baseline never chains
+        assert len(perceived) == len(result.log.actions)
     charge = config.timing.perception_charge_s
     assert charge > 0 and summary["perception_time_s"] == pytest.approx(summary["perceptions"] * charge)
     total_s = summary["motion_time_s"] + summary["perception_time_s"]

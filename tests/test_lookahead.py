@@ -91,20 +91,42 @@ class ScriptedDomain:
         return True
 
     def plan(self, w: WorldState, rng: np.random.Generator,
-             excluded: frozenset[ActionKey] = frozenset()) -> Plan:
+             excluded: frozenset[ActionKey] = frozenset(), q_start: object = None) -> Plan:
         raise PlanningError("scripted: nothing to fall back on")
 
 
+CHAINED_PICK_SAVING_S = 3.0  # a pick straight after a pick: no perception, no trip home and back
+
+
 class ScriptedTimer:
-    def duration(self, action: PushAction | PickPlaceAction,
-                 gripper_known_open: bool = True) -> ActionDuration:
+    """8 s picks, 5 s gathering push, 6 s other pushes; a chained pick (no perception) 3 s less."""
+
+    def __init__(self) -> None:
+        self.calls: list[tuple[str, bool, bool, object]] = []
+
+    def duration(self, action: PushAction | PickPlaceAction, gripper_known_open: bool = True,
+                 q_start: object = None, perceive: bool = True, to_rest: bool = True,
+                 ends_run: bool = False) -> ActionDuration:
+        self.calls.append((action.kind, perceive, to_rest, q_start))
         seconds = 8.0 if action.kind == "pick" else (5.0 if action.p_table_start[0] == 0.1 else 6.0)
+        if action.kind == "pick" and not perceive:
+            seconds -= CHAINED_PICK_SAVING_S
         return ActionDuration(seconds, (("all", seconds),))
 
+    def end_joints(self, action: PushAction | PickPlaceAction) -> np.ndarray:
+        return np.full(6, float(action.object_id))  # a chained successor starts at its pick's place
 
-def planner(domain: ScriptedDomain, **lookahead: float) -> LookaheadPlanner:
-    config = load_config(None, {f"planner.lookahead.{k}": v for k, v in lookahead.items()})
-    return LookaheadPlanner(domain, ScriptedTimer(), config, clock=lambda: domain.clock_s)  # type: ignore[arg-type]
+    def rest_after(self, action: PushAction | PickPlaceAction) -> None:
+        return None
+
+
+def planner(domain: ScriptedDomain, chain_picks: bool = False, timer: ScriptedTimer | None = None,
+            **lookahead: float) -> LookaheadPlanner:
+    overrides: dict[str, object] = {f"planner.lookahead.{k}": v for k, v in lookahead.items()}
+    overrides["planner.chain_picks"] = chain_picks
+    config = load_config(None, overrides)
+    return LookaheadPlanner(domain, timer or ScriptedTimer(), config,  # type: ignore[arg-type]
+                            clock=lambda: domain.clock_s)
 
 
 def greedy_choice(domain: ScriptedDomain, w: WorldState) -> ScoredAction:
@@ -120,6 +142,22 @@ def test_greedy_is_myopic_here_and_lookahead_takes_the_setup_push() -> None:
     assert chosen.chosen.action.kind == "push" and chosen.chosen.action.p_table_start == (0.1, 0.0)
     assert chosen.planner == "lookahead"
     assert chosen.candidates[0] is chosen.chosen and len(chosen.candidates) == 4  # 3 picks, 1 push
+
+
+def test_chained_picks_are_priced_as_the_tree_runs_them_and_can_beat_the_setup_push() -> None:
+    # Chaining on: pick (8 s, perceived) then two chained picks (5 s each) = 18 s, under the 19 s of
+    # gather, sweep, pick; without chaining the picks cost 24 s and the push wins (test above).
+    timer = ScriptedTimer()
+    chosen = planner(ScriptedDomain(), chain_picks=True, timer=timer, max_depth=3, beam_width=4).plan(
+        START, np.random.default_rng(0))
+    assert chosen.chosen.action.kind == "pick"
+    # The root's actions start at home after a perception; a pick predicted to leave work is not sent
+    # to rest; the action after it starts at its place, unperceived.
+    assert ("pick", True, False, None) in timer.calls
+    chained = [call for call in timer.calls if isinstance(call[3], np.ndarray)]
+    assert chained and not any(perceive for _, perceive, _, _ in chained)
+    # A pick that sorts the table goes home: the run never ends on a prediction.
+    assert any(kind == "pick" and not perceive and to_rest for kind, perceive, to_rest, _ in timer.calls)
 
 
 def test_one_step_lookahead_is_greedy_in_time() -> None:

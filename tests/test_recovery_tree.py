@@ -124,7 +124,7 @@ def test_an_infeasible_action_tries_the_next_best_plan_on_the_same_view() -> Non
     assert ep.planner.excluded[1] == frozenset({("pick", 1)}) and ep.planner.worlds[1].objects == START
     assert ep.run() is Status.SUCCESS
     assert branches(ep) == ["next-best-action"]
-    assert ep.driver.started_kinds == [*PUSH_KINDS, "home", *PICK_KINDS, "home"]
+    assert ep.driver.started_kinds == [*PUSH_KINDS, "rest", *PICK_KINDS, "home"]
 
 
 def test_an_action_that_failed_after_moving_is_replanned_from_a_fresh_view() -> None:

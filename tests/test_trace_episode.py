@@ -72,8 +72,11 @@ def test_the_blackboard_stream_shows_each_perception_and_its_writer(sorted_run: 
     result, records = sorted_run
     writes = [change for t in ticks_of(records) for change in t.get("bb", [])
               if change[1] == "/perception/objects" and change[0] in ("init", "write")]
-    assert len(writes) == result.summary["perceptions"]
-    assert all(w[2] == "Perceive" and len(w[3]) == 3 for w in writes)
+    perceived = [w for w in writes if w[2] == "Perceive"]
+    assert len(perceived) == result.summary["perceptions"]
+    chained = [a for a in result.summary["action_log"] if a["planned_on"] == "prediction"]
+    assert [w[2] for w in writes if w[2] != "Perceive"] == ["Plan On The Prediction"] * len(chained)
+    assert all(len(w[3]) == 3 for w in writes)
 
 
 def test_a_run_out_of_time_shows_the_guard_that_stopped_it_and_what_was_cut_off(tmp_path: Path) -> None:

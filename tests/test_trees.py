@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
+import numpy as np
 import py_trees
 import pytest
 from fakes import (
@@ -48,24 +49,29 @@ def test_push_pick_tree_runs_a_push_then_a_pick_to_sorted() -> None:
 
     ep.tick(2)  # approach and descend done: the push line starts in the same tick
     assert (ep.status("Approach"), ep.status("Push")) == (Status.SUCCESS, Status.RUNNING)
-    ep.tick(2)  # push and retract done: home starts
+    ep.tick(2)  # push and retract done: the trip to the push rest starts
     assert ep.status("Push Action") is Status.SUCCESS
     assert ep.status("Execute Or Recover") is Status.SUCCESS
     assert (ep.status("Pick Action"), ep.status("Lift And Replan")) == (Status.INVALID, Status.INVALID)
-    assert ep.status("Home", parent="Act") is Status.RUNNING
-    assert ep.tick() is Status.RUNNING  # tick 6: home reached, one sort step done, loop
+    assert ep.status("Pick Went As Planned?", parent="Chain Or Rest") is Status.FAILURE  # a push
+    assert ep.status("Rest", parent="Chain Or Rest") is Status.RUNNING
+    assert ep.tick() is Status.RUNNING  # tick 6: at the push rest, one sort step done, loop
     assert ep.status("Sort Step") is Status.SUCCESS
     assert ep.status("Keep Sorting") is Status.RUNNING
     assert ep.perception.calls == 1 and len(ep.context.log.actions) == 1
 
-    ep.tick()  # tick 7: a fresh perception, the pick plan, the pick starts
+    ep.tick()  # tick 7: a fresh perception (from the push rest), the pick plan, the pick starts
     assert ep.perception.calls == 2
+    assert ep.status("Pick Went As Planned?", parent="Chain On The Prediction") is Status.FAILURE
+    assert ep.status("Rest", parent="Clear The View") is Status.SUCCESS  # already there
     assert ep.status("Is Push?") is Status.FAILURE and ep.status("Push Action") is Status.FAILURE
     assert ep.status("Approach") is Status.INVALID  # reset by the sequence's re-entry, never cancelled
     assert ep.status("Is Pick?") is Status.SUCCESS
     assert ep.status("Pick And Place") is Status.RUNNING
-    ep.tick(len(PICK_KINDS))  # every pick step, then home starts
-    assert ep.status("Pick And Place") is Status.SUCCESS and ep.status("Home", parent="Act") is Status.RUNNING
+    ep.tick(len(PICK_KINDS))  # every pick step, then home starts: the pick is predicted to sort all
+    assert ep.status("Pick And Place") is Status.SUCCESS and ep.status("Rest", parent="Chain Or Rest") is Status.RUNNING
+    assert ep.node("Pick Went As Planned?", parent="Chain Or Rest").feedback_message == (
+        "the pick should have sorted the table: look before ending")
     assert ep.tick(2) is Status.RUNNING  # home; then the third perception finds everything sorted
     assert ep.perception.calls == 3
     assert ep.status("All Sorted?", parent="Done Or Act") is Status.SUCCESS
@@ -74,14 +80,16 @@ def test_push_pick_tree_runs_a_push_then_a_pick_to_sorted() -> None:
     assert ep.ticks == 19
 
     assert ep.driver.started_kinds == [
-        "approach", "descend", "push", "retract", "home", *PICK_KINDS, "home"
+        "approach", "descend", "push", "retract", "rest", *PICK_KINDS, "home"
     ]
     assert ep.driver.cancel_count == 0
     log = ep.context.log
     assert [(a.kind, a.object_id) for a in log.actions] == [("push", 0), ("pick", 1)]
     assert log.actions[0].achieved_heuristic == pytest.approx(WorldState(AFTER_PUSH, GOALS).heuristic())
     assert log.actions[1].achieved_heuristic == 0.0
-    assert [kind for kind, _ in log.actions[0].motions] == ["approach", "descend", "push", "retract", "home"]
+    assert [kind for kind, _ in log.actions[0].motions] == ["approach", "descend", "push", "retract", "rest"]
+    assert ep.planner.starts[1] is not None  # the pick was planned from the push rest, not from home
+    np.testing.assert_allclose(ep.planner.starts[1], CONFIG.robot.push_rest_joints_rad)
     assert log.failures == []
     assert [w.objects for w in ep.planner.worlds] == [START, AFTER_PUSH]
 
@@ -216,7 +224,7 @@ def test_shipped_trees_load_and_render_without_a_robot(tree_file: str, planner: 
                  "Execute Or Recover", "Is Pick?", "Pick And Place", "Recovery: regrasp",
                  "Recovery: next-best-action", "Recovery: replan", "Lift And Replan", "Lift Clear", "Home"):
         assert name in text
-    assert text.index("Robot Ready?") < text.index("Perceive") < text.index("--> Plan") < text.rindex("Home")
+    assert text.index("Robot Ready?") < text.index("Perceive") < text.index("--> Plan\n") < text.rindex("Home")
     plans = [n for n in root.iterate() if isinstance(n, Plan)]
     assert {p.planner_name for p in plans} == {planner}
     composites = (py_trees.composites.Sequence, py_trees.composites.Selector)

@@ -291,7 +291,7 @@ def test_a_dry_run_sends_nothing_and_prints_the_plan(tmp_path: Path) -> None:
     summary = json.loads(out.read_text())
     assert summary["outcome"] == "dry-run" and sum(summary["actions"].values()) == 1
     kinds = [line.split()[2] for line in summary["dry_run_motions"]]
-    assert kinds[0] in ("approach", "open") and kinds[-1] == "home"
+    assert kinds[0] in ("approach", "open") and kinds[-1] in ("home", "rest")  # push: to the push rest
     assert summary["safety"]["violations"] == 0
 
 

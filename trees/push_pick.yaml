@@ -1,7 +1,10 @@
 name: push-pick
 description: >
-  The paper's Push+Pick&Place executive with recovery. Perceive, plan one action with the greedy planner
-  (forearm push or pick-and-place), execute it, go home, repeat until every object is in its goal region.
+  The paper's Push+Pick&Place executive with recovery. Perceive, plan one action (forearm push or
+  pick-and-place) with the configured planner, execute it, rest (home after a pick, the push rest after a
+  push), repeat until every object is in its goal region. After a pick that went as planned the next
+  action is planned on its predicted table and started from the place, without resting or perceiving
+  (planner.chain_picks; at most planner.max_chained_actions in a row, never to end the run).
   The root guards stop requests, the time budget and the robot's safety state (a protective stop or a
   lost link is waited out, then sorting resumes from a fresh perception). A failed action tries the
   next-best plan when nothing moved, else replans; a failed grasp is retried once, then the object is
@@ -41,46 +44,57 @@ root:
                   - StepBudgetLeft
                   - type: Abort
                     params: {reason: step-budget}
-              - type: Sequence         # after a stop or a failure the arm may be anywhere: out of the
-                name: Clear The View   # camera's way first (all no-ops at home with nothing held)
-                children:
-                  - type: Fallback     # a stop mid-carry leaves the object in the fingers: place it
-                    name: Set Down Anything Held
-                    children:
-                      - NothingHeld
-                      - type: Recovery
-                        params: {branch: finish-held-place}
-                        child: PlaceHeldObject
-                  - LiftClear
-                  - Home
-              - &perceive
-                type: Fallback
-                name: Perceive Or Recover
-                children:
-                  - Perceive
-                  - type: Recovery         # a bad frame, or one missing known objects: up to 2 more
-                    params: {branch: perception-retry}
-                    child:
-                      type: Retry
-                      name: Perceive Retry
-                      params: {num_failures: 2}
-                      child: {type: Perceive, name: Perceive Again}
-                  - type: Sequence
-                    name: Report Lost
-                    children:
-                      - ObjectsMissing
-                      - type: Recovery
-                        params: {branch: objects-lost}
-                        child: AcceptLostObjects
-                  - type: Abort
-                    params: {reason: perception-failed}
               - type: Fallback
-                name: Check Last Push
+                name: Chain Or Look
                 children:
-                  - LastPushAsPredicted
-                  - type: Recovery
-                    params: {branch: push-off-prediction}
-                    child: {type: Succeed, name: Replan From This View}
+                  - type: Sequence     # a pick that went as planned: plan the next action on its
+                    name: Chain On The Prediction   # predicted table, from where it left the arm
+                    children:
+                      - PickWentAsPlanned
+                      - PlanOnPrediction
+                  - type: Sequence
+                    name: Look
+                    children:
+                      - type: Sequence         # after a stop or a failure the arm may be anywhere: out
+                        name: Clear The View   # of the camera's way first (no-ops at rest, nothing held)
+                        children:
+                          - type: Fallback     # a stop mid-carry leaves the object in the fingers
+                            name: Set Down Anything Held
+                            children:
+                              - NothingHeld
+                              - type: Recovery
+                                params: {branch: finish-held-place}
+                                child: PlaceHeldObject
+                          - LiftClear
+                          - Rest
+                      - &perceive
+                        type: Fallback
+                        name: Perceive Or Recover
+                        children:
+                          - Perceive
+                          - type: Recovery         # a bad frame, or one missing known objects: up to 2 more
+                            params: {branch: perception-retry}
+                            child:
+                              type: Retry
+                              name: Perceive Retry
+                              params: {num_failures: 2}
+                              child: {type: Perceive, name: Perceive Again}
+                          - type: Sequence
+                            name: Report Lost
+                            children:
+                              - ObjectsMissing
+                              - type: Recovery
+                                params: {branch: objects-lost}
+                                child: AcceptLostObjects
+                          - type: Abort
+                            params: {reason: perception-failed}
+                      - type: Fallback
+                        name: Check Last Push
+                        children:
+                          - LastPushAsPredicted
+                          - type: Recovery
+                            params: {branch: push-off-prediction}
+                            child: {type: Succeed, name: Replan From This View}
               - type: Fallback
                 name: Give Up Or Go On
                 children:
@@ -179,7 +193,11 @@ root:
                               children:
                                 - MarkActionFailed
                                 - LiftClear
-                      - Home
+                      - type: Fallback   # chaining on: no trip to rest before the next action
+                        name: Chain Or Rest
+                        children:
+                          - PickWentAsPlanned
+                          - Rest
                   - type: Sequence     # failed actions are not banned for good: an IK failure or a
                     name: Retry Failed Actions   # slip is rarely the action's own fault
                     children:

@@ -17,6 +17,7 @@ from executive.behaviours.base import (
     ContextBehaviour,
     ExecutionFailure,
 )
+from executive.behaviours.chain import PickWentAsPlanned, PlanOnPrediction
 from executive.behaviours.conditions import ACTION_KINDS, AllSorted, IsAction, NothingHeld, StepBudgetLeft
 from executive.behaviours.motion import (
     TIMEOUT_FACTOR,
@@ -27,6 +28,7 @@ from executive.behaviours.motion import (
     LiftClear,
     MotionBehaviour,
     Push,
+    Rest,
     Retract,
     Step,
     StepChain,
@@ -101,11 +103,14 @@ __all__ = [
     "OnlyGivenUpLeft",
     "Perceive",
     "PickAndPlace",
+    "PickWentAsPlanned",
     "PlaceHeldObject",
     "Plan",
+    "PlanOnPrediction",
     "PlanningFailed",
     "Push",
     "Recovery",
+    "Rest",
     "Retract",
     "RetryExcluded",
     "RobotReady",

@@ -305,6 +305,38 @@ class Home(MotionBehaviour):
         chain.joint("home", q_home)
 
 
+class Rest(MotionBehaviour):
+    """Where the arm waits for the next perception: the push rest after a push that went through
+    (``robot.push_rest_joints_rad``, out of the camera's view with the tool level, so the next push
+    skips the wrist's half-turn to home and back), home after anything else, after a push predicted
+    to finish the job (the run ends at home), or when no push rest is set."""
+
+    default_name = "Rest"
+
+    def __init__(self, name: str | None = None, timeout_factor: float = TIMEOUT_FACTOR) -> None:
+        super().__init__(name, timeout_factor)
+        self._register(PLAN_KEY, Access.READ)
+
+    def _after_push(self) -> bool:
+        actions = self.context.log.actions
+        if not actions or actions[-1].kind != "push" or actions[-1].failure is not None:
+            return False
+        plan = self.read_plan()
+        return plan is None or not plan.chosen.predicted.all_sorted()
+
+    def build_steps(self, chain: StepChain) -> None:
+        robot = self.context.config.robot
+        if self._after_push() and robot.push_rest_joints_rad is not None:
+            label, q_rest = "rest", np.array(robot.push_rest_joints_rad, dtype=float)
+        else:
+            label, q_rest = "home", np.array(robot.home_joints_rad, dtype=float)
+        where = "at the push rest" if label == "rest" else "already home"
+        if float(np.max(np.abs(chain.q_rad - q_rest))) <= AT_HOME_TOLERANCE_RAD:
+            self.idle_reason = where
+            return
+        chain.joint(label, q_rest)
+
+
 class LiftClear(MotionBehaviour):
     """Recovery after a failed action: lift off the table from wherever the arm stopped.
 

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import numpy as np
 from py_trees.common import Access
 
 from executive.behaviours.base import PLAN_KEY
@@ -41,7 +42,10 @@ class PickAndPlace(MotionBehaviour):
         keyframes = self.planned_action(PickPlaceAction).keyframes
         if not self.gripper_known_open:
             chain.gripper("open gripper", close=False)
-        chain.pose("to pregrasp", keyframes.pregrasp.matrix())
+        # Seeded from home as the planner solved it, wherever the arm starts (home, the push rest, or
+        # the last place when chained): the same IK branch the planner checked.
+        q_home = np.asarray(self.context.config.robot.home_joints_rad, dtype=float)
+        chain.pose("to pregrasp", keyframes.pregrasp.matrix(), q_seed_rad=q_home)
         chain.linear("linear down", keyframes.grasp.matrix())
         chain.gripper("close gripper", close=True, require_holding=True)
         chain.linear("linear up", keyframes.pregrasp.matrix(), require_holding=True)

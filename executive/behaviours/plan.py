@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from typing import Any, cast
 
+import numpy as np
 from py_trees.common import Access, Status
 
 from executive.behaviours.base import (
@@ -16,12 +17,15 @@ from executive.behaviours.base import (
     ContextBehaviour,
 )
 from executive.behaviours.conditions import ACTION_KINDS
+from executive.drivers.protocol import DriverError
+from executive.motion.trajectory import JointVector
 from executive.planning.actions import ActionKey, Planner, PlanningError
 from executive.world import WorldState
 
 PUSH_PICK_ROLE = "push-pick"  # a tree naming this gets the config's planner.push_pick (greedy or lookahead)
 PLANNER_NAMES = (PUSH_PICK_ROLE, "greedy", "lookahead", "pick-only")
 FOCUS_KINDS = ACTION_KINDS  # a recovery's plan may focus on either kind
+AT_REST_TOLERANCE_RAD = 0.01  # the arm counts as at home or at the push rest this close (settled: 5 mrad)
 
 
 class Plan(ContextBehaviour):
@@ -74,7 +78,11 @@ class Plan(ContextBehaviour):
         heuristic_before = world.heuristic()
         excluded = self._excluded(world)
         try:
-            plan = self.planner.plan(world, self.context.rng, excluded)
+            q_start = self._arm_start()
+        except DriverError as err:
+            return self.fail(f"cannot read the arm's joints: {err}")
+        try:
+            plan = self.planner.plan(world, self.context.rng, excluded, q_start)
         except PlanningError as err:
             self._blackboard.set(PLANNING_FAILURE_KEY, f"{self.planner_key} planner: {err}")
             return self.fail(f"{self.planner_key} planner: {err}")
@@ -88,6 +96,18 @@ class Plan(ContextBehaviour):
             + (f", {len(excluded)} excluded)" if excluded else ")")
         )
         return Status.SUCCESS
+
+    def _arm_start(self) -> JointVector | None:
+        """Where the action will start: None at home; the configured push rest exactly when there
+        (so its plans and cached durations are the ones the planner expects); else the measured joints."""
+        q = np.asarray(self.context.driver.joint_positions(), dtype=np.float64)
+        robot = self.context.config.robot
+        if float(np.max(np.abs(q - np.asarray(robot.home_joints_rad)))) <= AT_REST_TOLERANCE_RAD:
+            return None
+        rest = robot.push_rest_joints_rad
+        if rest is not None and float(np.max(np.abs(q - np.asarray(rest)))) <= AT_REST_TOLERANCE_RAD:
+            return np.asarray(rest, dtype=np.float64)
+        return q
 
     def _excluded(self, world: WorldState) -> frozenset[ActionKey]:
         """Actions given up on since the last success (a success changes the table, so it clears them),

@@ -177,7 +177,7 @@ class SimFaults:
             held = self._held_object()
             if held is not None and self._faults.fires("grasp-slip"):
                 self._slip(held, kind, now_s)
-        if kind == "home" and self._faults.fires("edge-knock"):
+        if kind in ("home", "rest") and self._faults.fires("edge-knock"):
             self._knock(now_s)
         if kind == "push":
             self._before_push = self._positions()

@@ -13,6 +13,7 @@ from typing import Literal, Protocol
 import numpy as np
 
 from executive.geometry import Matrix4, make_transform, matrix_from_quat_xyzw, quat_xyzw_from_matrix
+from executive.motion.trajectory import JointVector
 from executive.world import WorldState
 
 
@@ -105,11 +106,14 @@ class Planner(Protocol):
     name: str
 
     def plan(
-        self, world: WorldState, rng: np.random.Generator, excluded: frozenset[ActionKey] = frozenset()
+        self, world: WorldState, rng: np.random.Generator, excluded: frozenset[ActionKey] = frozenset(),
+        q_start: JointVector | None = None,
     ) -> Plan:
         """Choose the next action for ``world``; ``rng`` is the episode's one generator.
 
         ``excluded`` names actions that failed in execution since the last success; the planner must
-        not propose them again (it falls back to the next-best candidate).
+        not propose them again (it falls back to the next-best candidate). ``q_start`` is where the arm
+        is (joints, rad) when it is not home: after a push it rests elsewhere, after a chained pick it
+        goes straight on from the place (the chosen action must be feasible from there).
         """
         ...

@@ -1,4 +1,4 @@
-"""Predicted robot time of one planned action, home to home, for planners that score in time.
+"""Predicted robot time of one planned action, rest to rest, for planners that score in time.
 
 The estimate is built from the same pieces the behaviours execute, so what is costed is what runs:
 
@@ -30,6 +30,7 @@ from __future__ import annotations
 import math
 from collections import OrderedDict
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 import pinocchio as pin
@@ -38,13 +39,25 @@ from executive.config import RunConfig
 from executive.motion.cartesian import _MIN_PATH_M, _ROTATION_RADIUS_M, _path_profile
 from executive.motion.generator import MotionGenerator
 from executive.motion.trajectory import JointVector, TrajectoryError
-from executive.planning.actions import Action, PickPlaceAction, PushAction, ToolPose
+from executive.planning.actions import Action, PushAction, ToolPose
 from executive.planning.feasibility import ReachabilityCheck, keyframe_chain
 
 # Distinct actions remembered (with their answer, feasible or not). A lookahead search meets the same
 # candidate from the same table again when it re-expands a node or replans after an action; solve()
 # costs ~10-20 ms with the collision checks, a cached answer ~1 us. Actions are frozen and hashable.
 CACHE_SIZE = 4096
+
+StartKey = tuple[float, ...] | None
+"""A start posture as a cache key: None for home, else the joints rounded to 1e-4 rad."""
+
+
+def start_key(q_start: JointVector | None) -> StartKey:
+    return None if q_start is None else tuple(round(float(q), 4) for q in q_start)
+
+
+def _trim(cache: OrderedDict[Any, Any]) -> None:
+    if len(cache) > CACHE_SIZE:
+        cache.popitem(last=False)
 
 
 @dataclass(frozen=True)
@@ -71,11 +84,13 @@ class ActionDuration:
 
 
 class ActionTimer:
-    """Durations of pushes and pick-and-places as the tree would execute them from home.
+    """Durations of pushes and pick-and-places as the tree executes them.
 
-    Every action starts and ends at ``robot.home_joints_rad`` (the tree homes after every action), so
-    an action's duration does not depend on what ran before it; only a pick's initial gripper opening
-    does (``gripper_known_open``).
+    By default an action starts at home after a perception and ends at the arm's rest after it (home
+    after a pick, ``robot.push_rest_joints_rad`` after a push), as the tree runs an action after it
+    perceived the table. A chained action (``planner.chain_picks``) differs at both ends: the pick
+    before it skips its trip to rest (``to_rest=False``) and it starts at that pick's last keyframe
+    (``q_start``) without a perception (``perceive=False``).
     """
 
     def __init__(self, motion: MotionGenerator, config: RunConfig, feasibility: ReachabilityCheck) -> None:
@@ -83,49 +98,90 @@ class ActionTimer:
         self._feasibility = feasibility
         self._limits = config.robot.limits
         self._period_s = 1.0 / motion.control_rate_hz
-        self._home: JointVector = np.asarray(config.robot.home_joints_rad, dtype=np.float64)
+        self._home: JointVector = feasibility.home
         self._gripper_s = float(config.robot.gripper.actuation_time_s)
         self._perception_s = float(config.timing.perception_charge_s)
-        self._cache: OrderedDict[Action, ActionDuration | TrajectoryError] = OrderedDict()
+        self._solved: OrderedDict[Action, tuple[JointVector, ...] | TrajectoryError] = OrderedDict()
+        self._transfers: OrderedDict[tuple[Action, StartKey], TrajectoryError | None] = OrderedDict()
 
-    def duration(self, action: Action, gripper_known_open: bool = True) -> ActionDuration:
-        """Raises TrajectoryError (the action is infeasible) like ReachabilityCheck.solve.
+    def rest_after(self, action: Action) -> JointVector | None:
+        """The start of the action after ``action`` when it is not chained: None for home."""
+        rest = self._feasibility.rest_after(action)
+        return None if rest is self._home else rest
+
+    def end_joints(self, action: Action) -> JointVector:
+        """Where ``action``'s last keyframe leaves the arm (a chained successor starts there)."""
+        return self._solve(action)[-1]
+
+    def duration(
+        self,
+        action: Action,
+        gripper_known_open: bool = True,
+        q_start: JointVector | None = None,
+        perceive: bool = True,
+        to_rest: bool = True,
+        ends_run: bool = False,
+    ) -> ActionDuration:
+        """Raises TrajectoryError (the action is infeasible from ``q_start``) like
+        ``ReachabilityCheck.solve_from``.
 
         ``gripper_known_open=False`` adds the pick's initial opening (``Pick And Place`` opens first
-        unless it left the gripper open itself; pushes never actuate the gripper). Answers are cached
-        per action, infeasible ones too: the same action always gets the same answer.
+        unless it left the gripper open itself; pushes never actuate the gripper). IK and collision
+        answers are cached per action and start, infeasible ones too. ``ends_run``: the action is
+        predicted to sort the table, so the arm goes home after it whatever it is (``Rest``).
         """
-        cached = self._cache.get(action)
-        if cached is None:
+        joints = self._solve(action)
+        key = (action, start_key(q_start))
+        if key not in self._transfers:
             try:
-                cached = self.duration_from_joints(action, self._feasibility.solve(action))
+                self._feasibility.check_transfers(action, joints, q_start)
+                self._transfers[key] = None
             except TrajectoryError as err:
-                cached = err
-            self._cache[action] = cached
-            if len(self._cache) > CACHE_SIZE:
-                self._cache.popitem(last=False)
+                self._transfers[key] = err
+            _trim(self._transfers)
+        failed = self._transfers[key]
+        if failed is not None:
+            raise type(failed)(*failed.args)
+        return self.duration_from_joints(
+            action, joints, gripper_known_open, q_start, perceive, to_rest, ends_run
+        )
+
+    def _solve(self, action: Action) -> tuple[JointVector, ...]:
+        solved = self._solved.get(action)
+        if solved is None:
+            try:
+                solved = self._feasibility.solve(action)
+            except TrajectoryError as err:
+                solved = err
+            self._solved[action] = solved
+            _trim(self._solved)
         else:
-            self._cache.move_to_end(action)
-        if isinstance(cached, TrajectoryError):
-            raise type(cached)(*cached.args)  # a fresh one of the same type (UnreachableError stays one)
-        if gripper_known_open or not isinstance(action, PickPlaceAction):
-            return cached
-        opening = ("open gripper", self._gripper_s)
-        return ActionDuration(cached.total_s + self._gripper_s, (opening, *cached.segments))
+            self._solved.move_to_end(action)
+        if isinstance(solved, TrajectoryError):
+            raise type(solved)(*solved.args)  # a fresh one of the same type (UnreachableError stays one)
+        return solved
 
     def duration_from_joints(
-        self, action: Action, joints: tuple[JointVector, ...], gripper_known_open: bool = True
+        self,
+        action: Action,
+        joints: tuple[JointVector, ...],
+        gripper_known_open: bool = True,
+        q_start: JointVector | None = None,
+        perceive: bool = True,
+        to_rest: bool = True,
+        ends_run: bool = False,
     ) -> ActionDuration:
         """The duration from keyframe joints a caller already has (``ReachabilityCheck.solve``'s
         answer for ``action``): no IK, no collision checks, only ruckig profiles (0.3-0.8 ms)."""
         chain = keyframe_chain(action)
         if len(joints) != len(chain):
             raise ValueError(f"{action.kind}: expected {len(chain)} keyframe joints, got {len(joints)}")
+        start = self._home if q_start is None else np.asarray(q_start, dtype=np.float64)
         segments: list[tuple[str, float]] = []
         if isinstance(action, PushAction):
             k = action.keyframes
             segments += [
-                ("approach", self._joint_s(self._home, joints[0])),
+                ("approach", self._joint_s(start, joints[0])),
                 ("descend", self._line_s(k.approach, k.push_start, self._limits.linear_speed_mps)),
                 ("push", self._line_s(k.push_start, k.push_end, action.speed_mps)),
                 ("retract", self._line_s(k.push_end, k.retract, self._limits.linear_speed_mps)),
@@ -136,7 +192,7 @@ class ActionTimer:
             if not gripper_known_open:
                 segments.append(("open gripper", self._gripper_s))
             segments += [
-                ("to pregrasp", self._joint_s(self._home, joints[0])),
+                ("to pregrasp", self._joint_s(start, joints[0])),
                 ("linear down", self._line_s(g.pregrasp, g.grasp, speed)),
                 ("close gripper", self._gripper_s),
                 ("linear up", self._line_s(g.grasp, g.pregrasp, speed)),
@@ -145,9 +201,12 @@ class ActionTimer:
                 ("release", self._gripper_s),
                 ("linear up from place", self._line_s(g.place, g.preplace, speed)),
             ]
-        segments.append(("home", self._joint_s(joints[-1], self._home)))
+        if to_rest:
+            rest = self._home if ends_run else self._feasibility.rest_after(action)
+            label = "home" if rest is self._home else "rest"
+            segments.append((label, self._joint_s(joints[-1], rest)))
         motion_s = math.fsum(seconds for _, seconds in segments)
-        return ActionDuration(motion_s + self._perception_s, tuple(segments))
+        return ActionDuration(motion_s + (self._perception_s if perceive else 0.0), tuple(segments))
 
     def _joint_s(self, q_from: JointVector, q_to: JointVector) -> float:
         """The ruckig move the behaviour will send (the same generator call, so the same duration)."""

@@ -78,7 +78,8 @@ def make_planners(
     geometry = ArmGeometry()
     table = TableClearance(geometry, T_table_base, config.table)
     feasibility = ReachabilityCheck(
-        motion, home, config.robot.push_posture_joints_rad, table, SelfCollision()
+        motion, home, config.robot.push_posture_joints_rad, table, SelfCollision(),
+        push_rest_joints=config.robot.push_rest_joints_rad,
     )
     clearance = FingerClearance(keyframes, config.object_spec.radius_m)
     push = make_push_model(config, T_table_base, motion.kinematics, keyframes, push_params, geometry)

@@ -3,11 +3,12 @@
 IK is solved keyframe by keyframe, each seeded from the previous solution (the first from home), so a
 pose reachable only on another branch, or a push line that the wrist cannot follow without flipping,
 fails here rather than halfway through the motion. With a :class:`TableClearance`, every keyframe
-solution and points along every joint move (home to the first keyframe, between keyframes reached by
-joint moves, and back home; ruckig's phase-synchronised moves are straight lines in joint space) must
-keep the arm's collision geometry off the table; with a :class:`SelfCollision`, the same configurations
-must keep the links (and the gripper) apart. Nothing is cached between calls: the answer depends only on
-the action and the home joints. Objects are the push line search's concern
+solution and points along every joint move (from where the arm starts to the first keyframe, between
+keyframes reached by joint moves, and on to the arm's rest after the action; ruckig's
+phase-synchronised moves are straight lines in joint space) must keep the arm's collision geometry off
+the table; with a :class:`SelfCollision`, the same configurations must keep the links (and the
+gripper) apart. Nothing is cached between calls: the answer depends only on the action and the start
+and rest postures. Objects are the push line search's concern
 (:mod:`executive.planning.push_lines`), where the arm comes down among them.
 """
 
@@ -72,13 +73,15 @@ class TableClearance:
 
 
 class FeasibilityCheck(Protocol):
-    def ok(self, action: Action) -> bool: ...
+    def ok(self, action: Action, q_start: JointVector | None = None) -> bool:
+        """Can the arm do ``action`` starting at ``q_start`` (home when None)?"""
+        ...
 
 
 class AlwaysFeasible:
     """Accepts every action: for planners tested where the arm does not matter."""
 
-    def ok(self, action: Action) -> bool:
+    def ok(self, action: Action, q_start: JointVector | None = None) -> bool:
         return True
 
 
@@ -113,7 +116,10 @@ class ReachabilityCheck:
     """IK of every keyframe (and points along the push line), seeded along the chain.
 
     The first keyframe is seeded as the behaviours seed it: a pick from the home joints, a push's
-    approach from ``push_seed_joints`` (robot.push_posture_joints_rad; home when not given).
+    approach from ``push_seed_joints`` (robot.push_posture_joints_rad; home when not given), so the
+    solutions do not depend on where the arm starts. The joint moves in and out of an action do: from
+    the arm's start (home unless given) to the first keyframe, and from the last one to where the arm
+    rests after it (:meth:`rest_after`: ``push_rest_joints`` after a push when given, else home).
     """
 
     def __init__(
@@ -123,18 +129,31 @@ class ReachabilityCheck:
         push_seed_joints: JointVector | tuple[float, ...] | None = None,
         table: TableClearance | None = None,
         self_collision: SelfCollision | None = None,
+        push_rest_joints: JointVector | tuple[float, ...] | None = None,
     ) -> None:
         self._kinematics = motion.kinematics
         self._self_collision = self_collision
         self._home = np.asarray(home_joints, dtype=np.float64)
         seed = home_joints if push_seed_joints is None else push_seed_joints
         self._push_seed = np.asarray(seed, dtype=np.float64)
+        rest = home_joints if push_rest_joints is None else push_rest_joints
+        self._push_rest = np.asarray(rest, dtype=np.float64)
         self._table = table
 
+    @property
+    def home(self) -> JointVector:
+        return self._home
+
+    def rest_after(self, action: Action) -> JointVector:
+        """Where the tree sends the arm after ``action`` succeeds (and perceives from)."""
+        return self._push_rest if isinstance(action, PushAction) else self._home
+
     def solve(self, action: Action) -> tuple[JointVector, ...]:
-        """Joint solutions along the chain; raises TrajectoryError (UnreachableError) when infeasible."""
+        """Joint solutions along the chain, the joint moves between keyframes checked; raises
+        TrajectoryError (UnreachableError) when infeasible. The moves in and out are
+        :meth:`check_transfers`' (:meth:`solve_from` does both)."""
         seed = self._push_seed if isinstance(action, PushAction) else self._home
-        q_arm = self._home  # where the arm is: every action starts (and ends) at home
+        q_arm: JointVector | None = None
         solutions: list[JointVector] = []
         for pose, linear in keyframe_chain(action):
             q_next = self._kinematics.ik(pose.matrix(), seed)
@@ -143,13 +162,31 @@ class ReachabilityCheck:
                 raise TrajectoryError(
                     f"joint jump of {jump:.2f} rad on a straight segment to p_base={pose.p_base_tool}"
                 )
-            if not linear:
+            if not linear and q_arm is not None:
                 self._check_joint_move(q_arm, q_next, f"the joint move to p_base={pose.p_base_tool}")
             self._check(q_next, f"p_base={pose.p_base_tool}")
             solutions.append(q_next)
             seed = q_arm = q_next
-        self._check_joint_move(q_arm, self._home, "the joint move home")
         return tuple(solutions)
+
+    def check_transfers(
+        self, action: Action, joints: tuple[JointVector, ...], q_start: JointVector | None = None
+    ) -> None:
+        """The joint moves from ``q_start`` (home when None) to the first keyframe and from the last
+        to the rest after ``action`` (and home: a push predicted to end the run goes home); raises
+        TrajectoryError."""
+        start = self._home if q_start is None else np.asarray(q_start, dtype=np.float64)
+        where = "home" if q_start is None else "the arm's start"
+        self._check_joint_move(start, joints[0], f"the joint move from {where} to the first keyframe")
+        rest = self.rest_after(action)
+        if rest is not self._home:  # the push rest; home after the push that ends the run
+            self._check_joint_move(joints[-1], rest, "the joint move to the push rest")
+        self._check_joint_move(joints[-1], self._home, "the joint move home")
+
+    def solve_from(self, action: Action, q_start: JointVector | None = None) -> tuple[JointVector, ...]:
+        joints = self.solve(action)
+        self.check_transfers(action, joints, q_start)
+        return joints
 
     def _check(self, q: JointVector, where: str) -> None:
         if self._table is not None:
@@ -164,9 +201,9 @@ class ReachabilityCheck:
             fraction = i / (JOINT_MOVE_SAMPLES + 1)
             self._check((1.0 - fraction) * q_from + fraction * q_to, where)
 
-    def ok(self, action: Action) -> bool:
+    def ok(self, action: Action, q_start: JointVector | None = None) -> bool:
         try:
-            self.solve(action)
+            self.solve_from(action, q_start)
         except TrajectoryError as err:
             log.debug("%s on object %d infeasible: %s", action.kind, action.object_id, err)
             return False

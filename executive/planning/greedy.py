@@ -24,7 +24,7 @@ from dataclasses import replace
 import numpy as np
 
 from executive.config import RunConfig
-from executive.motion.trajectory import TrajectoryError
+from executive.motion.trajectory import JointVector, TrajectoryError
 from executive.planning.actions import Action, ActionKey, Plan, PlanningError, PushAction, ScoredAction
 from executive.planning.feasibility import FeasibilityCheck
 from executive.planning.grasp import FingerClearance, misplaced_without_grasp
@@ -159,17 +159,19 @@ class GreedyPlanner:
         """Whether a candidate passes this planner's safety rules (the lookahead planner shares them)."""
         return self._safe(world, candidate)
 
-    def _first_feasible(self, ranked: list[ScoredAction]) -> int | None:
+    def _first_feasible(self, ranked: list[ScoredAction], q_start: JointVector | None) -> int | None:
         """Index of the best-ranked candidate the arm can execute; the check runs best first and stops."""
         for index, candidate in enumerate(ranked):
-            if self._feasibility.ok(candidate.action):
+            if self._feasibility.ok(candidate.action, q_start):
                 return index
         return None
 
     def plan(
-        self, world: WorldState, rng: np.random.Generator, excluded: frozenset[ActionKey] = frozenset()
+        self, world: WorldState, rng: np.random.Generator, excluded: frozenset[ActionKey] = frozenset(),
+        q_start: JointVector | None = None,
     ) -> Plan:
-        """The best candidate not in ``excluded`` (actions that failed in execution).
+        """The best candidate not in ``excluded`` (actions that failed in execution), feasible from
+        ``q_start``.
 
         ``Plan.candidates`` is the chosen one followed by the safe candidates ranked below it; those are
         not yet checked for reachability (that check runs only until the first feasible one, best first).
@@ -179,13 +181,13 @@ class GreedyPlanner:
             raise PlanningError("every object is already in its goal region")
         candidates = self.candidates(world, rng, excluded)
         ranked = rank([c for c in candidates if self._safe(world, c)])
-        index = self._first_feasible(ranked)
+        index = self._first_feasible(ranked, q_start)
         if index is None:
             # Every candidate would strand an object: a push that might still be undone beats stopping.
             ranked = rank([c for c in candidates if self._safe(world, c, allow_boxing_in=True)])
-            index = self._first_feasible(ranked)
+            index = self._first_feasible(ranked, q_start)
         if index is None or ranked[index].predicted_heuristic > world.heuristic() - MIN_IMPROVEMENT_M:
-            unblocking = self._unblocking(world, rng, excluded)
+            unblocking = self._unblocking(world, rng, excluded, q_start)
             if unblocking is not None:
                 return Plan(unblocking, (unblocking,), self.name, time.perf_counter() - t0)
         if index is None:
@@ -201,7 +203,8 @@ class GreedyPlanner:
         return Plan(chosen, tuple(ranked[index:]), self.name, time.perf_counter() - t0)
 
     def _unblocking(
-        self, world: WorldState, rng: np.random.Generator, excluded: frozenset[ActionKey]
+        self, world: WorldState, rng: np.random.Generator, excluded: frozenset[ActionKey],
+        q_start: JointVector | None,
     ) -> ScoredAction | None:
         """When nothing improves, free a stranded object: a misplaced one whose neighbours leave the open
         fingers no clear yaw (pick-only never meets this: it picks the neighbours away first). Move a
@@ -233,7 +236,7 @@ class GreedyPlanner:
                     frees = stuck not in misplaced_without_grasp(move.predicted, self._clearance)
                     if not frees and math.dist(p_new, p_stuck) < reach_m:
                         continue
-                    if self._feasibility.ok(move.action):
+                    if self._feasibility.ok(move.action, q_start):
                         log.debug("moving object %d frees stranded object %d", blocker.object_id, stuck)
                         return move
         return None

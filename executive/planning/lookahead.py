@@ -28,9 +28,9 @@ from dataclasses import dataclass
 import numpy as np
 
 from executive.config import RunConfig
-from executive.motion.trajectory import TrajectoryError
+from executive.motion.trajectory import JointVector, TrajectoryError
 from executive.planning.actions import ActionKey, Plan, PlanningError, ScoredAction
-from executive.planning.durations import ActionTimer
+from executive.planning.durations import ActionTimer, StartKey, start_key
 from executive.planning.greedy import GreedyPlanner
 from executive.world import WorldState
 
@@ -42,11 +42,23 @@ HEURISTIC_TIE_S_PER_M = 1.0  # among equal times, prefer the table nearer sorted
 
 
 @dataclass(frozen=True)
+class Arm:
+    """Where the arm is when the next action starts, as the tree will have left it."""
+
+    q_start: JointVector | None = None  # None: home
+    chained: int = 0  # actions in a row planned from a prediction: the next one is perceived if 0
+
+    def key(self) -> tuple[StartKey, int]:
+        return start_key(self.q_start), self.chained
+
+
+@dataclass(frozen=True)
 class Child:
-    """One scored action from a table: where it leaves the objects and what it costs."""
+    """One scored action from a table: where it leaves the objects, what it costs and the arm after."""
 
     scored: ScoredAction
     duration_s: float
+    arm: Arm
 
 
 @dataclass(frozen=True)
@@ -54,6 +66,7 @@ class Node:
     world: WorldState
     first: int  # index of the root child this sequence starts with
     time_s: float  # robot time of the sequence so far
+    arm: Arm
 
     def done(self) -> bool:
         return self.world.all_sorted()
@@ -83,22 +96,25 @@ class LookaheadPlanner:
         self._timer = timer
         self._settings = config.planner.lookahead
         self._clock = clock
-        self._cache: list[tuple[WorldState, tuple[Child, ...]]] = []
+        self._chain = config.planner.chain_picks
+        self._max_chained = config.planner.max_chained_actions
+        self._cache: list[tuple[WorldState, tuple[StartKey, int], tuple[Child, ...]]] = []
         self.last_stats = SearchStats(0, 0, 0, False)
 
     def plan(
-        self, world: WorldState, rng: np.random.Generator, excluded: frozenset[ActionKey] = frozenset()
+        self, world: WorldState, rng: np.random.Generator, excluded: frozenset[ActionKey] = frozenset(),
+        q_start: JointVector | None = None,
     ) -> Plan:
         started = self._clock()
         t0 = time.perf_counter()
         if world.all_sorted():
             raise PlanningError("every object is already in its goal region")
-        roots = self._expand(world, rng, excluded, use_cache=False)
+        roots = self._expand(world, Arm(q_start), rng, excluded, use_cache=False)
         if not roots:
-            plan = self._greedy.plan(world, rng, excluded)  # its relaxed rules and unblocking moves
+            plan = self._greedy.plan(world, rng, excluded, q_start)  # its relaxed rules, unblocking moves
             return Plan(plan.chosen, plan.candidates, self.name, time.perf_counter() - t0)
         pick_s = self._typical_pick_s(roots)
-        frontier = [Node(c.scored.predicted, i, c.duration_s) for i, c in enumerate(roots)]
+        frontier = [Node(c.scored.predicted, i, c.duration_s, c.arm) for i, c in enumerate(roots)]
         best = [self._f(n, pick_s) for n in frontier]
         expansions, hits, exhausted, depth = 1, 0, False, 1
         deadline = started + self._settings.budget_s
@@ -111,11 +127,11 @@ class LookaheadPlanner:
                 if self._clock() >= deadline:
                     exhausted = True
                     break
-                cached = self._lookup(node.world)
-                children = cached if cached is not None else self._expand(node.world, rng, excluded)
+                cached = self._lookup(node.world, node.arm)
+                children = cached if cached is not None else self._expand(node.world, node.arm, rng, excluded)
                 hits += cached is not None
                 expansions += cached is None
-                level.extend(Node(c.scored.predicted, node.first, node.time_s + c.duration_s)
+                level.extend(Node(c.scored.predicted, node.first, node.time_s + c.duration_s, c.arm)
                              for c in children)  # none: a dead end, nothing safe and feasible from there
             if exhausted:
                 break  # an incomplete level would favour the sequences it happened to reach
@@ -141,24 +157,40 @@ class LookaheadPlanner:
         world = node.world
         return node.time_s + len(world.misplaced()) * pick_s + HEURISTIC_TIE_S_PER_M * world.heuristic()
 
-    @staticmethod
-    def _typical_pick_s(children: tuple[Child, ...]) -> float:
-        """What finishing one misplaced object costs: the median pick-and-place from this table."""
-        picks = sorted(c.duration_s for c in children if c.scored.action.kind == "pick")
+    def _typical_pick_s(self, children: tuple[Child, ...]) -> float:
+        """What finishing one misplaced object costs: the median pick-and-place from this table, as
+        one of a chain (from home, no perception, no trip to rest) when the tree chains picks."""
+        chained = not self._chain
+        picks = sorted(
+            self._timer.duration(c.scored.action, perceive=chained, to_rest=chained).total_s
+            for c in children if c.scored.action.kind == "pick"
+        )
         if not picks:
             return min(c.duration_s for c in children)
         return picks[len(picks) // 2]
+
+    def _after(self, scored: ScoredAction, arm: Arm) -> tuple[bool, Arm]:
+        """Whether the tree chains on from ``scored`` (the next action planned from its prediction),
+        and where that leaves the arm for the next action."""
+        action = scored.action
+        chains = (self._chain and action.kind == "pick" and not scored.predicted.all_sorted()
+                  and arm.chained + 1 <= self._max_chained)
+        if chains:
+            return True, Arm(self._timer.end_joints(action), arm.chained + 1)
+        return False, Arm(self._timer.rest_after(action), 0)
 
     # -- expansion --------------------------------------------------------------------------------
 
     def _expand(
         self,
         world: WorldState,
+        arm: Arm,
         rng: np.random.Generator,
         excluded: frozenset[ActionKey],
         use_cache: bool = True,
     ) -> tuple[Child, ...]:
-        """Greedy's safe candidates from ``world`` with their durations; infeasible ones dropped."""
+        """Greedy's safe candidates from ``world`` with their durations from ``arm``; infeasible ones
+        dropped."""
         children = []
         for scored in self._greedy.candidates(world, rng, excluded):
             if not self._greedy.is_safe(world, scored):
@@ -166,24 +198,29 @@ class LookaheadPlanner:
             if scored.predicted_heuristic > world.heuristic() + 1e-6 and scored.action.kind == "pick":
                 continue  # a pick that makes things worse is never part of a good sequence
             try:
-                duration = self._timer.duration(scored.action).total_s
+                chains, after = self._after(scored, arm)
+                duration = self._timer.duration(
+                    scored.action, q_start=arm.q_start, perceive=arm.chained == 0, to_rest=not chains,
+                    ends_run=scored.predicted.all_sorted(),
+                ).total_s
             except TrajectoryError as err:
                 log.debug("%s of object %d infeasible: %s", scored.action.kind, scored.action.object_id, err)
                 continue
-            children.append(Child(scored, duration))
+            children.append(Child(scored, duration, after))
         result = tuple(children)
         if use_cache:
-            self._remember(world, result)
+            self._remember(world, arm, result)
         return result
 
-    def _remember(self, world: WorldState, children: tuple[Child, ...]) -> None:
-        self._cache.append((world, children))
+    def _remember(self, world: WorldState, arm: Arm, children: tuple[Child, ...]) -> None:
+        self._cache.append((world, arm.key(), children))
         if len(self._cache) > CACHE_LIMIT:
             del self._cache[0]
 
-    def _lookup(self, world: WorldState) -> tuple[Child, ...] | None:
-        for cached, children in reversed(self._cache):
-            if _same_table(cached, world):
+    def _lookup(self, world: WorldState, arm: Arm) -> tuple[Child, ...] | None:
+        key = arm.key()
+        for cached, cached_key, children in reversed(self._cache):
+            if cached_key == key and _same_table(cached, world):
                 return children
         return None
 

@@ -8,6 +8,7 @@ import time
 import numpy as np
 
 from executive.config import RunConfig
+from executive.motion.trajectory import JointVector
 from executive.planning.actions import ActionKey, Plan, PlanningError
 from executive.planning.feasibility import FeasibilityCheck
 from executive.planning.grasp import FingerClearance
@@ -43,7 +44,8 @@ class PickOnlyPlanner:
         self._clearance = clearance or FingerClearance(keyframes, config.object_spec.radius_m)
 
     def plan(
-        self, world: WorldState, rng: np.random.Generator, excluded: frozenset[ActionKey] = frozenset()
+        self, world: WorldState, rng: np.random.Generator, excluded: frozenset[ActionKey] = frozenset(),
+        q_start: JointVector | None = None,
     ) -> Plan:
         t0 = time.perf_counter()
         misplaced = world.misplaced()
@@ -57,7 +59,7 @@ class PickOnlyPlanner:
             chosen = pick_place_candidate(
                 world, object_id, self._config, rng, self._keyframes, self._clearance, self._place_tiers
             )
-            if chosen is None or not self._feasibility.ok(chosen.action):
+            if chosen is None or not self._feasibility.ok(chosen.action, q_start):
                 continue
             return Plan(chosen, (chosen,), self.name, time.perf_counter() - t0)
         note = f" (excluded after failures: {sorted(excluded)})" if excluded else ""
