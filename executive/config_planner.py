@@ -36,6 +36,11 @@ class PlannerConfig(_Strict):
         "on the distance heuristic, or the time-aware lookahead (docs/planning.md)",
     )
     lookahead: LookaheadConfig = LookaheadConfig()
+    group_push_spread_m: float = Field(
+        0.15, ge=0, le=0.3,
+        description="also offer pushes aimed at the middle of two misplaced objects of one colour this "
+        "close, which the arm sweeps into their goal abreast; 0: one-object pushes only, as the paper",
+    )
     chain_picks: bool = Field(
         True,
         description="push-pick tree: after a pick-and-place that went as planned, plan the next action "

@@ -15,7 +15,7 @@ from executive.planning.actions import PickPlaceAction, Plan, PlanningError, Pus
 from executive.planning.factory import make_planners, make_push_model
 from executive.planning.feasibility import ReachabilityCheck
 from executive.planning.grasp import FingerClearance
-from executive.planning.greedy import GreedyPlanner
+from executive.planning.greedy import GreedyPlanner, group_aims
 from executive.planning.keyframes import KeyframeBuilder
 from executive.planning.pick_only import PickOnlyPlanner
 from executive.planning.placement import PLACE_TIERS, REFERENCE_PLACE_TIERS, sample_place_spot
@@ -151,10 +151,21 @@ def test_greedy_prefers_one_push_that_sorts_two_objects_over_either_pick(planner
     assert plan.chosen.predicted.misplaced() == ()
     assert plan.chosen.predicted_heuristic == 0.0
     picks = [c for c in plan.candidates if c.action.kind == "pick"]
-    assert len(picks) == 2 and len(plan.candidates) == 4
+    # A push of each, and the group push aimed at the pair's middle (8 cm apart, same colour).
+    groups = [c.action.group for c in plan.candidates if isinstance(c.action, PushAction)]
+    assert len(picks) == 2 and len(plan.candidates) == 5 and sorted(groups) == [(), (), (0, 1)]
     assert all(c.predicted_heuristic > 0.2 for c in picks)  # each pick leaves the other one 0.3 m out
-    # Both pushes sort both objects; the tie goes to the lower object id.
-    assert plan.chosen.action.object_id == 0
+    # Every push sorts both objects; the tie goes to the lower object id, the first push offered.
+    assert plan.chosen.action.object_id == 0 and plan.chosen.action.group == ()
+
+
+def test_group_pushes_pair_misplaced_objects_of_one_colour_within_the_spread() -> None:
+    world = _world((Colour.RED, (0.41, -0.10)), (Colour.RED, (0.49, -0.10)), (Colour.BLUE, (0.45, -0.05)),
+                   (Colour.RED, (0.70, -0.10)))
+    assert group_aims(world, 0, 0.15) == [((0, 1), pytest.approx((0.45, -0.10)))]  # not blue 2, not far 3
+    assert group_aims(world, 1, 0.15) == []  # each pair once, led by the lower id
+    assert group_aims(world, 0, 0.0) == []  # off
+    assert [pair for pair, _ in group_aims(world, 0, 0.30)] == [(0, 1), (0, 3)]
 
 
 def test_greedy_breaks_a_push_pick_tie_towards_the_pick(planners: dict[str, object]) -> None:

@@ -69,7 +69,8 @@ def test_push_pick_tree_runs_a_push_then_a_pick_to_sorted() -> None:
     assert ep.status("Is Pick?") is Status.SUCCESS
     assert ep.status("Pick And Place") is Status.RUNNING
     ep.tick(len(PICK_KINDS))  # every pick step, then home starts: the pick is predicted to sort all
-    assert ep.status("Pick And Place") is Status.SUCCESS and ep.status("Rest", parent="Chain Or Rest") is Status.RUNNING
+    assert ep.status("Pick And Place") is Status.SUCCESS
+    assert ep.status("Rest", parent="Chain Or Rest") is Status.RUNNING
     assert ep.node("Pick Went As Planned?", parent="Chain Or Rest").feedback_message == (
         "the pick should have sorted the table: look before ending")
     assert ep.tick(2) is Status.RUNNING  # home; then the third perception finds everything sorted
@@ -224,7 +225,8 @@ def test_shipped_trees_load_and_render_without_a_robot(tree_file: str, planner: 
                  "Execute Or Recover", "Is Pick?", "Pick And Place", "Recovery: regrasp",
                  "Recovery: next-best-action", "Recovery: replan", "Lift And Replan", "Lift Clear", "Home"):
         assert name in text
-    assert text.index("Robot Ready?") < text.index("Perceive") < text.index("--> Plan\n") < text.rindex("Home")
+    plan_at = text.index("--> Plan\n")
+    assert text.index("Robot Ready?") < text.index("Perceive") < plan_at < text.rindex("Home")
     plans = [n for n in root.iterate() if isinstance(n, Plan)]
     assert {p.planner_name for p in plans} == {planner}
     composites = (py_trees.composites.Sequence, py_trees.composites.Selector)

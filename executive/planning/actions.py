@@ -58,6 +58,7 @@ class PushAction:
     p_table_end: tuple[float, float]
     speed_mps: float
     keyframes: PushKeyframes
+    group: tuple[int, ...] = ()  # a group push: the objects whose middle it drives to the goal centre
     kind: Literal["push"] = "push"
 
 

@@ -94,11 +94,13 @@ class GreedyPlanner:
         return self._feasibility
 
     def push_for(
-        self, world: WorldState, object_id: int, contact_out_m: float | None = None
+        self, world: WorldState, object_id: int, contact_out_m: float | None = None,
+        p_table_aim: tuple[float, float] | None = None,
     ) -> PushAction | None:
         """The planner's push of one object toward its goal, the object met ``contact_out_m`` out from
-        tool0 (default: the first of ``planner.push_contact_offsets_m``); None without a clear start."""
-        line = self._push_lines.line(world, object_id, contact_out_m)
+        tool0 (default: the first of ``planner.push_contact_offsets_m``); None without a clear start.
+        ``p_table_aim``: a group push's aim point instead of the object's centre."""
+        line = self._push_lines.line(world, object_id, contact_out_m, p_table_aim)
         if line is None:
             log.debug("push of object %d: no clear, reachable start within %.2f m", object_id, MAX_BACKOFF_M)
             return None
@@ -119,16 +121,25 @@ class GreedyPlanner:
             if ("push", object_id) in excluded:
                 continue
             for offset_m in self._config.planner.push_contact_offsets_m:
-                push = self.push_for(world, object_id, offset_m)
-                if push is None:
-                    continue
-                try:
-                    after = self._predictor.predict(world, push)
-                except TrajectoryError as err:
-                    log.debug("push of object %d: the arm cannot follow its line: %s", object_id, err)
-                    continue
-                scored.append(ScoredAction(push, after, after.heuristic()))
+                self._add_push(scored, world, object_id, offset_m)
+            for group, aim in group_aims(world, object_id, self._config.planner.group_push_spread_m):
+                self._add_push(scored, world, object_id, None, aim, group)
         return scored
+
+    def _add_push(
+        self, scored: list[ScoredAction], world: WorldState, object_id: int, offset_m: float | None,
+        p_table_aim: tuple[float, float] | None = None, group: tuple[int, ...] = (),
+    ) -> None:
+        push = self.push_for(world, object_id, offset_m, p_table_aim)
+        if push is None:
+            return
+        push = replace(push, group=group)
+        try:
+            after = self._predictor.predict(world, push)
+        except TrajectoryError as err:
+            log.debug("push of object %d: the arm cannot follow its line: %s", object_id, err)
+            return
+        scored.append(ScoredAction(push, after, after.heuristic()))
 
     def _safe(self, world: WorldState, candidate: ScoredAction, allow_boxing_in: bool = False) -> bool:
         """The predicted outcome keeps every object on the table and every misplaced one graspable."""
@@ -240,6 +251,26 @@ class GreedyPlanner:
                         log.debug("moving object %d frees stranded object %d", blocker.object_id, stuck)
                         return move
         return None
+
+
+def group_aims(
+    world: WorldState, object_id: int, spread_m: float
+) -> list[tuple[tuple[int, int], tuple[float, float]]]:
+    """The group pushes led by ``object_id``: (the pair, its middle) for each misplaced object of its
+    colour with a higher id (each pair once) within ``spread_m`` of it. Driving the middle to the goal
+    centre sweeps both in abreast, each ending half their spread from the centre (0: none)."""
+    if spread_m <= 0.0:
+        return []
+    lead = world.object(object_id)
+    misplaced = set(world.misplaced())
+    aims = []
+    for other in world.objects:
+        if (other.object_id <= object_id or other.object_id not in misplaced or other.colour != lead.colour
+                or math.dist(other.p_table_object, lead.p_table_object) > spread_m):
+            continue
+        (x0, y0), (x1, y1) = lead.p_table_object, other.p_table_object
+        aims.append(((object_id, other.object_id), (0.5 * (x0 + x1), 0.5 * (y0 + y1))))
+    return aims
 
 
 def rank(candidates: list[ScoredAction]) -> list[ScoredAction]:

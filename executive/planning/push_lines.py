@@ -89,16 +89,20 @@ class PushLines:
         return self._sweeps.footprint.at(q)
 
     def line(
-        self, world: WorldState, object_id: int, contact_out_m: float | None = None
+        self, world: WorldState, object_id: int, contact_out_m: float | None = None,
+        p_table_aim: tuple[float, float] | None = None,
     ) -> PushLine | None:
         """The push driving the object's centre to its goal centre; None without a clear, reachable start.
 
-        ``contact_out_m`` defaults to the first of ``planner.push_contact_offsets_m``.
+        ``contact_out_m`` defaults to the first of ``planner.push_contact_offsets_m``. ``p_table_aim``
+        drives that point instead of the object's centre (a group push aims the middle of several
+        objects of the object's colour, so the arm sweeps them all in abreast).
         """
         if contact_out_m is None:
             contact_out_m = self._default_contact_out_m
         obj = world.object(object_id)
-        p_obj = np.asarray(obj.p_table_object, dtype=np.float64)
+        aim = obj.p_table_object if p_table_aim is None else p_table_aim
+        p_obj = np.asarray(aim, dtype=np.float64)
         p_goal = np.asarray(world.goal_for(obj.colour).p_table_centre, dtype=np.float64)
         if float(np.linalg.norm(p_goal - p_obj)) < 1e-6:
             return None
