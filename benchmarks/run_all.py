@@ -58,6 +58,8 @@ class Benchmark:
     records: str | None = None
     """Its resumable records in OUT/<name>/ (passed as ``--out OUT/<name>`` to a script), deleted
     before it runs unless ``--resume``."""
+    reads_sweep: bool = False
+    """It reads the sweep's records (passed as ``--bench OUT/bench``): run it after ``bench``."""
 
 
 BENCHMARKS: tuple[Benchmark, ...] = (
@@ -65,6 +67,10 @@ BENCHMARKS: tuple[Benchmark, ...] = (
               ("--objects", "3-10", "--seeds", "10", "--jobs", "2", "--planners", "greedy,lookahead"),
               ("--objects", "3", "--seeds", "1", "--jobs", "2", "--planners", "greedy,lookahead"),
               records="episodes.jsonl"),
+    Benchmark("chained_baseline", "what chaining picks alone gives: Pick&Place with chained picks",
+              "benchmarks/chained_baseline.py",
+              ("--objects", "3-10", "--seeds", "10", "--jobs", "2"),
+              ("--objects", "3", "--seeds", "1", "--jobs", "2"), reads_sweep=True),
     Benchmark("compare_methods", "Push+Pick&Place vs Pick&Place robot time", "benchmarks/compare_methods.py",
               ("--objects", "4,6,8,10", "--seeds", "1-5", "--jobs", "2"),
               ("--objects", "3", "--seeds", "1", "--jobs", "2")),
@@ -280,6 +286,8 @@ def command(bench: Benchmark, out: str, quick: bool) -> list[str]:
         return ["-m", "executive.cli", "bench", *args, "--out", f"{out}/{bench.name}"]
     if bench.records is not None:
         args += ["--out", f"{out}/{bench.name}"]
+    if bench.reads_sweep:
+        args += ["--bench", f"{out}/bench"]
     return [bench.script, *args, "--json", f"{out}/{bench.name}.json"]
 
 

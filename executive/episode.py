@@ -137,7 +137,8 @@ def run_episode(
 
         def report_actions(complete: bool) -> None:
             nonlocal reported
-            # An action's record is complete once the next perception has measured its outcome.
+            # An action's record is complete once the next action is planned (on a perception that
+            # measured its outcome, or on its prediction when chained) or the run ends.
             while reported < len(log.actions) - (0 if complete else 1):
                 record = log.actions[reported]
                 if on_action is not None:

@@ -113,8 +113,8 @@ class EpisodePictures:
         self._add_frame(now_s)
 
     def action_done(self, index: int, kind: str, object_id: int) -> Path:
-        """Render now and write the action's PNG; return its path. (The runner calls it when the
-        action's outcome has been measured: the arm is back home.)"""
+        """Render now and write the action's PNG; return its path. (The runner calls it once the
+        next action is planned: the arm is at rest, or at the place of a pick chained on.)"""
         if self._closed:
             raise PicturesError(f"pictures: action {index}: already closed")
         if kind not in ACTION_KINDS:

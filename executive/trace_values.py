@@ -68,6 +68,8 @@ def plan_record(plan: Plan, writer: str, heuristic_before: float | None) -> dict
     }
     if isinstance(action, PushAction):
         record["action"]["speed_mps"] = rounded(action.speed_mps, 4)
+        if action.group:
+            record["action"]["group"] = list(action.group)  # a group push: the objects it aims at
     elif isinstance(action, PickPlaceAction):
         record["action"]["place"] = action_path(action)[2:]
     return record

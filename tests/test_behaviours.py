@@ -44,6 +44,7 @@ from executive.behaviours import (
     PlaceHeldObject,
     Plan,
     Push,
+    Rest,
     Retract,
     StepBudgetLeft,
 )
@@ -192,6 +193,16 @@ def home_case() -> Case:
     return Case(b, d, c, ["home"])
 
 
+def rest_case() -> Case:
+    """After a push that went through: from the retract pose to the push rest."""
+    kf = push_action().keyframes
+    b, d, c = _setup(Rest(), plan=push_plan())
+    c.log.record_plan(push_plan(), WORLD.heuristic(), 0.0)
+    d.q_rad = joints_after(c, home_joints(CONFIG), ("push-pose", kf.approach), ("linear", kf.push_start),
+                           ("linear", kf.push_end), ("linear", kf.retract))
+    return Case(b, d, c, ["rest"])
+
+
 def lift_case() -> Case:
     kf = push_action().keyframes
     b, d, c = _setup(LiftClear(), plan=push_plan())
@@ -215,6 +226,7 @@ CASES: dict[str, Callable[[], Case]] = {
     "Retract": retract_case,
     "PickAndPlace": pick_case,
     "Home": home_case,
+    "Rest": rest_case,
     "LiftClear": lift_case,
     "PlaceHeldObject": place_held_case,
 }

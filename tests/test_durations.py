@@ -268,3 +268,47 @@ def test_estimates_against_executed_robot_time(monkeypatch: pytest.MonkeyPatch) 
             assert 0.0 < error <= 0.25
             gripper_over_s = sum(p - e for label, p, e in pairs if label in GRIPPER_LABELS)
             assert gripper_over_s == pytest.approx(estimate.motion_s - executed_s, abs=0.05)
+
+
+def test_where_the_arm_starts_and_rests_is_what_is_charged(setup: Setup) -> None:
+    """From the push rest or a chained pick's place instead of home; no perception when chained; the
+    trip to rest only when the tree rests (the push rest after a push, home after one that ends the run)."""
+    cases = feasible(setup)
+    push = next(a for a, _ in cases if isinstance(a, PushAction))
+    picks = [a for a, _ in cases if isinstance(a, PickPlaceAction)]
+    joints = setup.feasibility.solve(push)
+    push_rest = np.array(setup.config.robot.push_rest_joints_rad)
+    home = np.array(setup.config.robot.home_joints_rad)
+    from_home = setup.timer.duration(push)
+    from_rest = setup.timer.duration(push, q_start=push_rest)
+    assert dict(from_home.segments)["approach"] == setup.motion.joint_move(home, joints[0]).duration_s
+    assert dict(from_rest.segments)["approach"] == setup.motion.joint_move(push_rest, joints[0]).duration_s
+    assert dict(from_rest.segments)["approach"] < dict(from_home.segments)["approach"]  # no wrist half-turn
+    assert from_home.segments[-1] == ("rest", setup.motion.joint_move(joints[-1], push_rest).duration_s)
+    last = setup.timer.duration(push, ends_run=True).segments[-1]
+    assert last == ("home", setup.motion.joint_move(joints[-1], home).duration_s)
+
+    first, second = picks[0], picks[1]
+    q_place = setup.timer.end_joints(first)
+    np.testing.assert_array_equal(q_place, setup.feasibility.solve(first)[-1])
+    unrested = setup.timer.duration(first, to_rest=False)
+    assert [label for label, _ in unrested.segments][-1] == "linear up from place"
+    chained = setup.timer.duration(second, q_start=q_place, perceive=False)
+    assert chained.perception_s == 0.0 and chained.total_s == pytest.approx(chained.motion_s)
+    to_pregrasp = setup.motion.joint_move(q_place, setup.feasibility.solve(second)[0]).duration_s
+    assert dict(chained.segments)["to pregrasp"] == to_pregrasp
+    assert setup.timer.rest_after(first) is None  # home
+    np.testing.assert_array_equal(setup.timer.rest_after(push), push_rest)
+
+
+def test_a_start_the_arm_cannot_leave_safely_makes_the_action_infeasible(setup: Setup) -> None:
+    """The joint move in from the start is checked like every other: from a posture with the forearm
+    on the table the same action is infeasible, from home it is not (and both answers are cached)."""
+    pick = next(a for a, _ in feasible(setup) if isinstance(a, PickPlaceAction))
+    low = np.array([-0.4, -0.2, 0.5, 0.04, 0.45, -1.57])  # the gripper 0.19 m into the table top
+    assert setup.feasibility.ok(pick) and not setup.feasibility.ok(pick, low)
+    with pytest.raises(TrajectoryError, match="from the arm's start"):
+        setup.timer.duration(pick, q_start=low)
+    with pytest.raises(TrajectoryError, match="from the arm's start"):
+        setup.timer.duration(pick, q_start=low)  # the cached answer, raised afresh
+    assert setup.timer.duration(pick).total_s > 0.0

@@ -160,11 +160,17 @@ class LookaheadPlanner:
     def _typical_pick_s(self, children: tuple[Child, ...]) -> float:
         """What finishing one misplaced object costs: the median pick-and-place from this table, as
         one of a chain (from home, no perception, no trip to rest) when the tree chains picks."""
-        chained = not self._chain
-        picks = sorted(
-            self._timer.duration(c.scored.action, perceive=chained, to_rest=chained).total_s
-            for c in children if c.scored.action.kind == "pick"
-        )
+        unchained = not self._chain
+        picks = []
+        for child in children:
+            if child.scored.action.kind != "pick":
+                continue
+            try:
+                picks.append(self._timer.duration(
+                    child.scored.action, perceive=unchained, to_rest=unchained).total_s)
+            except TrajectoryError:  # feasible from where the arm is, not from home: the time it takes
+                picks.append(child.duration_s)
+        picks.sort()
         if not picks:
             return min(c.duration_s for c in children)
         return picks[len(picks) // 2]
