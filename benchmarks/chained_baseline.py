@@ -74,6 +74,8 @@ def report(records: list[dict[str, Any]], objects: Sequence[int]) -> dict[str, A
                                 for b in baselines))
     totals = {v: sum(r["robot_time_s"] for r in records if r["variant"] == v) for v in variants}
     overall = {f"{p}/{b}": totals[p] / totals[b] for p in pushers for b in baselines if totals[b] > 0}
+    if totals.get("pick") and CHAINED in totals:
+        overall[f"{CHAINED}/pick"] = totals[CHAINED] / totals["pick"]  # what chaining alone gives
     sorted_counts = {v: f"{sum(r['sorted'] for r in records if r['variant'] == v)}/"
                         f"{sum(1 for r in records if r['variant'] == v)}" for v in variants}
     perceptions = {v: statistics.mean(r["perceptions"] for r in records if r["variant"] == v)

@@ -33,7 +33,7 @@ from executive.scenario import T_table_base, episode_rngs, generate_scene
 from executive.world import WorldState
 
 CANDIDATE_SEEDS = (0, 1)  # scenes whose greedy candidates are checked against the step chain
-EPISODE_SEED = 11  # 3 objects: a push, then two picks (the first opens the gripper, the second need not)
+EPISODE_SEED = 13  # 3 objects: a push, then two picks (the first opens the gripper, the second need not)
 GRIPPER_LABELS = ("open gripper", "close gripper", "release")
 
 
@@ -189,15 +189,16 @@ class RecordingPlanner:
 
 
 def test_estimates_against_executed_robot_time(monkeypatch: pytest.MonkeyPatch) -> None:
-    """A real PyBullet episode (3 objects, seed 11: a push, then a pick that opens the gripper and one
-    that need not), each action's executed ``robot_time_s`` (motions only, the trip home included: Home
-    runs after the action, before the next plan) against the estimate for the action that was planned.
+    """A real PyBullet episode (3 objects, seed 13: a push, then a pick that opens the gripper and one
+    chained on it that need not), each action's executed ``robot_time_s`` (motions only, the trip to
+    rest included when the tree rests: ``Rest`` runs after the action, before the next plan) against
+    the estimate for the action that was planned, from where it started.
 
     Measured: every trajectory runs 0.5-4.2 ms longer than planned, i.e. within one 240 Hz physics step
     (the driver ends a motion on the first step that finds the arm settled; settling adds no more), so
     pushes match within 0.1 %. The simulated gripper stops as soon as the fingers do (0.025 s for an
     opening that is already open, 0.13 s to close on an object, 0.17 s to release) where the estimate
-    charges the configured 0.6 s, so picks are overestimated: by +17.7 % with the opening, +10.9 %
+    charges the configured 0.6 s, so picks are overestimated: by +16.4 % with the opening, +10.4 %
     without. Asserted: trajectories within 2 physics steps, pushes within 0.5 %, gripper steps at most
     the configured time, picks between 0 and +25 %.
 
