@@ -25,7 +25,7 @@ from executive.motion.generator import MotionGenerator
 from executive.motion.kinematics import UR5Kinematics
 from executive.motion.trajectory import TrajectoryError
 from executive.planning.actions import Action, PickPlaceAction, Plan, Planner, PushAction, ToolPose
-from executive.planning.durations import ActionDuration, ActionTimer
+from executive.planning.durations import ActionDuration, ActionTimer, Passage
 from executive.planning.factory import make_planners
 from executive.planning.feasibility import ReachabilityCheck
 from executive.planning.greedy import GreedyPlanner
@@ -114,7 +114,7 @@ def test_segments_match_the_trajectories_the_behaviours_build(setup: Setup) -> N
         for known_open in (False, True) if isinstance(action, PickPlaceAction) else (True,):
             chain = chain_of(setup, action, predicted, known_open)
             estimate = setup.timer.duration(
-                action, gripper_known_open=known_open, ends_run=predicted.all_sorted()
+                action, gripper_known_open=known_open, passage=Passage(ends_run=predicted.all_sorted())
             )
             steps = [(step.label, step.duration_s) for step in chain.steps]
             assert [label for label, _ in estimate.segments] == [label for label, _ in steps]
@@ -237,10 +237,9 @@ def test_estimates_against_executed_robot_time(monkeypatch: pytest.MonkeyPatch) 
         # The Pick And Place node opens first unless its own last pick left the gripper open. The
         # first action starts at home after a perception; a chained one where the pick before it ended.
         rests = record.motions[-1][0] in ("home", "rest")
-        estimate = timer.duration(
-            action, gripper_known_open=picks_done > 0, q_start=q_start, perceive=perceived,
-            to_rest=rests, ends_run=plan.chosen.predicted.all_sorted(),
-        )
+        passage = Passage(q_start, perceive=perceived, to_rest=rests,
+                          ends_run=plan.chosen.predicted.all_sorted())
+        estimate = timer.duration(action, gripper_known_open=picks_done > 0, passage=passage)
         picks_done += isinstance(action, PickPlaceAction)
         q_start = timer.rest_after(action) if rests else timer.end_joints(action)
         perceived = rests
@@ -281,20 +280,20 @@ def test_where_the_arm_starts_and_rests_is_what_is_charged(setup: Setup) -> None
     push_rest = np.array(setup.config.robot.push_rest_joints_rad)
     home = np.array(setup.config.robot.home_joints_rad)
     from_home = setup.timer.duration(push)
-    from_rest = setup.timer.duration(push, q_start=push_rest)
+    from_rest = setup.timer.duration(push, passage=Passage(push_rest))
     assert dict(from_home.segments)["approach"] == setup.motion.joint_move(home, joints[0]).duration_s
     assert dict(from_rest.segments)["approach"] == setup.motion.joint_move(push_rest, joints[0]).duration_s
     assert dict(from_rest.segments)["approach"] < dict(from_home.segments)["approach"]  # no wrist half-turn
     assert from_home.segments[-1] == ("rest", setup.motion.joint_move(joints[-1], push_rest).duration_s)
-    last = setup.timer.duration(push, ends_run=True).segments[-1]
+    last = setup.timer.duration(push, passage=Passage(ends_run=True)).segments[-1]
     assert last == ("home", setup.motion.joint_move(joints[-1], home).duration_s)
 
     first, second = picks[0], picks[1]
     q_place = setup.timer.end_joints(first)
     np.testing.assert_array_equal(q_place, setup.feasibility.solve(first)[-1])
-    unrested = setup.timer.duration(first, to_rest=False)
+    unrested = setup.timer.duration(first, passage=Passage(to_rest=False))
     assert [label for label, _ in unrested.segments][-1] == "linear up from place"
-    chained = setup.timer.duration(second, q_start=q_place, perceive=False)
+    chained = setup.timer.duration(second, passage=Passage(q_place, perceive=False))
     assert chained.perception_s == 0.0 and chained.total_s == pytest.approx(chained.motion_s)
     to_pregrasp = setup.motion.joint_move(q_place, setup.feasibility.solve(second)[0]).duration_s
     assert dict(chained.segments)["to pregrasp"] == to_pregrasp
@@ -309,7 +308,7 @@ def test_a_start_the_arm_cannot_leave_safely_makes_the_action_infeasible(setup: 
     low = np.array([-0.4, -0.2, 0.5, 0.04, 0.45, -1.57])  # the gripper 0.19 m into the table top
     assert setup.feasibility.ok(pick) and not setup.feasibility.ok(pick, low)
     with pytest.raises(TrajectoryError, match="from the arm's start"):
-        setup.timer.duration(pick, q_start=low)
+        setup.timer.duration(pick, passage=Passage(low))
     with pytest.raises(TrajectoryError, match="from the arm's start"):
-        setup.timer.duration(pick, q_start=low)  # the cached answer, raised afresh
+        setup.timer.duration(pick, passage=Passage(low))  # the cached answer, raised afresh
     assert setup.timer.duration(pick).total_s > 0.0

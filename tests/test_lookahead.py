@@ -21,7 +21,7 @@ from executive.planning.actions import (
     ScoredAction,
     ToolPose,
 )
-from executive.planning.durations import ActionDuration
+from executive.planning.durations import AS_THE_PAPER, ActionDuration, Passage
 from executive.planning.lookahead import LookaheadPlanner, _same_table
 from executive.world import Colour, GoalRegion, ObjectState, WorldState
 
@@ -105,11 +105,10 @@ class ScriptedTimer:
         self.calls: list[tuple[str, bool, bool, object]] = []
 
     def duration(self, action: PushAction | PickPlaceAction, gripper_known_open: bool = True,
-                 q_start: object = None, perceive: bool = True, to_rest: bool = True,
-                 ends_run: bool = False) -> ActionDuration:
-        self.calls.append((action.kind, perceive, to_rest, q_start))
+                 passage: Passage = AS_THE_PAPER) -> ActionDuration:
+        self.calls.append((action.kind, passage.perceive, passage.to_rest, passage.q_start))
         seconds = 8.0 if action.kind == "pick" else (5.0 if action.p_table_start[0] == 0.1 else 6.0)
-        if action.kind == "pick" and not perceive:
+        if action.kind == "pick" and not passage.perceive:
             seconds -= CHAINED_PICK_SAVING_S
         return ActionDuration(seconds, (("all", seconds),))
 

@@ -83,14 +83,30 @@ class ActionDuration:
         return self.total_s - self.motion_s
 
 
+@dataclass(frozen=True)
+class Passage:
+    """How the tree enters and leaves an action (docs/planning.md, "Where actions start and end").
+
+    The default is the paper's: from home after a perception, then to the arm's rest (home after a
+    pick, the push rest after a push). A chained action starts at the last pick's place
+    (``q_start``) without a perception; the pick before it does not go to rest; an action predicted
+    to sort the table goes home whatever it is (``ends_run``).
+    """
+
+    q_start: JointVector | None = None  # None: home
+    perceive: bool = True
+    to_rest: bool = True
+    ends_run: bool = False
+
+
+AS_THE_PAPER = Passage()  # from home after a perception, to rest after
+
+
 class ActionTimer:
     """Durations of pushes and pick-and-places as the tree executes them.
 
-    By default an action starts at home after a perception and ends at the arm's rest after it (home
-    after a pick, ``robot.push_rest_joints_rad`` after a push), as the tree runs an action after it
-    perceived the table. A chained action (``planner.chain_picks``) differs at both ends: the pick
-    before it skips its trip to rest (``to_rest=False``) and it starts at that pick's last keyframe
-    (``q_start``) without a perception (``perceive=False``).
+    How the tree enters and leaves the action is its :class:`Passage`: by default from home after a
+    perception, to the arm's rest after it.
     """
 
     def __init__(self, motion: MotionGenerator, config: RunConfig, feasibility: ReachabilityCheck) -> None:
@@ -114,27 +130,20 @@ class ActionTimer:
         return self._solve(action)[-1]
 
     def duration(
-        self,
-        action: Action,
-        gripper_known_open: bool = True,
-        q_start: JointVector | None = None,
-        perceive: bool = True,
-        to_rest: bool = True,
-        ends_run: bool = False,
+        self, action: Action, gripper_known_open: bool = True, passage: Passage = AS_THE_PAPER
     ) -> ActionDuration:
-        """Raises TrajectoryError (the action is infeasible from ``q_start``) like
+        """Raises TrajectoryError (the action is infeasible from ``passage.q_start``) like
         ``ReachabilityCheck.solve_from``.
 
         ``gripper_known_open=False`` adds the pick's initial opening (``Pick And Place`` opens first
         unless it left the gripper open itself; pushes never actuate the gripper). IK and collision
-        answers are cached per action and start, infeasible ones too. ``ends_run``: the action is
-        predicted to sort the table, so the arm goes home after it whatever it is (``Rest``).
+        answers are cached per action and start, infeasible ones too.
         """
         joints = self._solve(action)
-        key = (action, start_key(q_start))
+        key = (action, start_key(passage.q_start))
         if key not in self._transfers:
             try:
-                self._feasibility.check_transfers(action, joints, q_start)
+                self._feasibility.check_transfers(action, joints, passage.q_start)
                 self._transfers[key] = None
             except TrajectoryError as err:
                 self._transfers[key] = err
@@ -142,9 +151,7 @@ class ActionTimer:
         failed = self._transfers[key]
         if failed is not None:
             raise type(failed)(*failed.args)
-        return self.duration_from_joints(
-            action, joints, gripper_known_open, q_start, perceive, to_rest, ends_run
-        )
+        return self.duration_from_joints(action, joints, gripper_known_open, passage)
 
     def _solve(self, action: Action) -> tuple[JointVector, ...]:
         solved = self._solved.get(action)
@@ -166,16 +173,14 @@ class ActionTimer:
         action: Action,
         joints: tuple[JointVector, ...],
         gripper_known_open: bool = True,
-        q_start: JointVector | None = None,
-        perceive: bool = True,
-        to_rest: bool = True,
-        ends_run: bool = False,
+        passage: Passage = AS_THE_PAPER,
     ) -> ActionDuration:
         """The duration from keyframe joints a caller already has (``ReachabilityCheck.solve``'s
         answer for ``action``): no IK, no collision checks, only ruckig profiles (0.3-0.8 ms)."""
         chain = keyframe_chain(action)
         if len(joints) != len(chain):
             raise ValueError(f"{action.kind}: expected {len(chain)} keyframe joints, got {len(joints)}")
+        q_start = passage.q_start
         start = self._home if q_start is None else np.asarray(q_start, dtype=np.float64)
         segments: list[tuple[str, float]] = []
         if isinstance(action, PushAction):
@@ -201,12 +206,12 @@ class ActionTimer:
                 ("release", self._gripper_s),
                 ("linear up from place", self._line_s(g.place, g.preplace, speed)),
             ]
-        if to_rest:
-            rest = self._home if ends_run else self._feasibility.rest_after(action)
+        if passage.to_rest:
+            rest = self._home if passage.ends_run else self._feasibility.rest_after(action)
             label = "home" if rest is self._home else "rest"
             segments.append((label, self._joint_s(joints[-1], rest)))
         motion_s = math.fsum(seconds for _, seconds in segments)
-        return ActionDuration(motion_s + (self._perception_s if perceive else 0.0), tuple(segments))
+        return ActionDuration(motion_s + (self._perception_s if passage.perceive else 0.0), tuple(segments))
 
     def _joint_s(self, q_from: JointVector, q_to: JointVector) -> float:
         """The ruckig move the behaviour will send (the same generator call, so the same duration)."""

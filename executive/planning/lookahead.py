@@ -30,7 +30,7 @@ import numpy as np
 from executive.config import RunConfig
 from executive.motion.trajectory import JointVector, TrajectoryError
 from executive.planning.actions import ActionKey, Plan, PlanningError, ScoredAction
-from executive.planning.durations import ActionTimer, StartKey, start_key
+from executive.planning.durations import ActionTimer, Passage, StartKey, start_key
 from executive.planning.greedy import GreedyPlanner
 from executive.world import WorldState
 
@@ -166,8 +166,8 @@ class LookaheadPlanner:
             if child.scored.action.kind != "pick":
                 continue
             try:
-                picks.append(self._timer.duration(
-                    child.scored.action, perceive=unchained, to_rest=unchained).total_s)
+                passage = Passage(perceive=unchained, to_rest=unchained)
+                picks.append(self._timer.duration(child.scored.action, passage=passage).total_s)
             except TrajectoryError:  # feasible from where the arm is, not from home: the time it takes
                 picks.append(child.duration_s)
         picks.sort()
@@ -205,10 +205,9 @@ class LookaheadPlanner:
                 continue  # a pick that makes things worse is never part of a good sequence
             try:
                 chains, after = self._after(scored, arm)
-                duration = self._timer.duration(
-                    scored.action, q_start=arm.q_start, perceive=arm.chained == 0, to_rest=not chains,
-                    ends_run=scored.predicted.all_sorted(),
-                ).total_s
+                passage = Passage(arm.q_start, perceive=arm.chained == 0, to_rest=not chains,
+                                  ends_run=scored.predicted.all_sorted())
+                duration = self._timer.duration(scored.action, passage=passage).total_s
             except TrajectoryError as err:
                 log.debug("%s of object %d infeasible: %s", scored.action.kind, scored.action.object_id, err)
                 continue
