@@ -3,9 +3,10 @@
 The estimate is built from the same pieces the behaviours execute, so what is costed is what runs:
 
 - joint moves (``Approach``'s free move, ``Pick And Place``'s moves to the pregrasp and the preplace,
-  ``Home``) are the real ruckig trajectories (:meth:`MotionGenerator.joint_move`) between the keyframe
+  ``Rest``) are the real ruckig trajectories (:meth:`MotionGenerator.joint_move`) between the keyframe
   joints that :meth:`ReachabilityCheck.solve` already computes, seeded exactly as the behaviours seed
-  their IK (a push's approach from the push posture, everything else from the previous keyframe);
+  their IK (a push's approach from the push posture, a pick's pregrasp from home, everything else from
+  the previous keyframe), from where the arm starts (:class:`Passage`);
 - straight lines (descend, push, retract, the pick's downs and ups) are timed without running IK along
   them: :func:`plan_linear_move` times a line by a 1-DoF ruckig profile over its path length and rounds
   it up to whole control periods; only that profile is computed here, with the same helper and limits.
@@ -17,12 +18,12 @@ The estimate is built from the same pieces the behaviours execute, so what is co
 What is *not* in the segments: the PyBullet driver's settling at the end of each trajectory (it waits
 until the arm is within 5 mrad and 0.02 rad/s of the end: measured, every trajectory ends within one
 240 Hz physics step of its planned duration, 0.1 % of a push) and the simulated gripper finishing early
-(0.03-0.17 s instead of 0.6 s: picks are overestimated by 11-18 % in PyBullet). tests/test_durations.py
+(0.03-0.17 s instead of 0.6 s: picks are overestimated by 10-17 % in PyBullet). tests/test_durations.py
 measures both against an executed episode.
 
 A planner that sums ``total_s`` gets robot time in the report's sense (docs/benchmarks.md, "Timing
 model"): the motions plus the fixed ``timing.perception_charge_s`` of the one perception that precedes
-every action. Planning wall time is not robot time and is not included.
+every action not chained on a pick. Planning wall time is not robot time and is not included.
 """
 
 from __future__ import annotations
@@ -65,9 +66,9 @@ class ActionDuration:
     """Predicted robot time of one action.
 
     ``segments`` are the motions in execution order, labelled as the behaviours label their steps (the
-    labels of ``ActionRecord.motions``), the trip home included. ``total_s`` is their sum plus the
-    perception charge of the perception that precedes the action, so sums over a sequence of actions
-    are robot time as the report charges it.
+    labels of ``ActionRecord.motions``), the trip to rest included when the tree rests. ``total_s`` is
+    their sum plus the charge of the perception that precedes the action (none when chained), so sums
+    over a sequence of actions are robot time as the report charges it.
     """
 
     total_s: float

@@ -5,7 +5,8 @@ costs in time, and looks one step ahead. This planner uses the same actions and 
 (greedy's candidates: a pick-and-place and the pushes of every misplaced object, predicted with
 pymunk, the same safety filter) but scores a *sequence* by what the report measures:
 
-    f = robot time of its actions (ruckig durations home to home, plus a perception each)
+    f = robot time of its actions (ruckig durations as the tree runs them: from where the arm starts
+        to where it rests, plus a perception unless chained on a pick)
         + remaining estimate (each object still misplaced: one pick-and-place of typical duration)
 
 so a push pays off only if the time it saves later (objects sorted, or set up for a cheap next push)
