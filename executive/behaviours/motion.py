@@ -7,6 +7,7 @@ at a time and polled; the driver does the moving, the tree only watches (and can
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, TypeVar
 
@@ -126,6 +127,14 @@ class MotionBehaviour(ContextBehaviour):
             expected = "push" if action_type is PushAction else "pick"
             raise StepError(f"the plan is a {action.kind}, not a {expected}")
         return action
+
+    def joint_to(self, chain: StepChain, label: str, q_goal_rad: Sequence[float], there: str) -> None:
+        """A joint move to ``q_goal_rad``, or no step (feedback ``there``) when the arm is already there."""
+        q_goal = np.array(q_goal_rad, dtype=float)
+        if float(np.max(np.abs(chain.q_rad - q_goal))) <= AT_HOME_TOLERANCE_RAD:
+            self.idle_reason = there
+            return
+        chain.joint(label, q_goal)
 
     def step_timeout_s(self, step: Step) -> float:
         return step.duration_s * self.timeout_factor + TIMEOUT_MARGIN_S
@@ -298,11 +307,7 @@ class Home(MotionBehaviour):
     default_name = "Home"
 
     def build_steps(self, chain: StepChain) -> None:
-        q_home = np.array(self.context.config.robot.home_joints_rad, dtype=float)
-        if float(np.max(np.abs(chain.q_rad - q_home))) <= AT_HOME_TOLERANCE_RAD:
-            self.idle_reason = "already home"
-            return
-        chain.joint("home", q_home)
+        self.joint_to(chain, "home", self.context.config.robot.home_joints_rad, "already home")
 
 
 class Rest(MotionBehaviour):
@@ -325,16 +330,11 @@ class Rest(MotionBehaviour):
         return plan is None or not plan.chosen.predicted.all_sorted()
 
     def build_steps(self, chain: StepChain) -> None:
-        robot = self.context.config.robot
-        if self._after_push() and robot.push_rest_joints_rad is not None:
-            label, q_rest = "rest", np.array(robot.push_rest_joints_rad, dtype=float)
+        push_rest = self.context.config.robot.push_rest_joints_rad
+        if self._after_push() and push_rest is not None:
+            self.joint_to(chain, "rest", push_rest, "at the push rest")
         else:
-            label, q_rest = "home", np.array(robot.home_joints_rad, dtype=float)
-        where = "at the push rest" if label == "rest" else "already home"
-        if float(np.max(np.abs(chain.q_rad - q_rest))) <= AT_HOME_TOLERANCE_RAD:
-            self.idle_reason = where
-            return
-        chain.joint(label, q_rest)
+            self.joint_to(chain, "home", self.context.config.robot.home_joints_rad, "already home")
 
 
 class LiftClear(MotionBehaviour):
