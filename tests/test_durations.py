@@ -312,3 +312,19 @@ def test_a_start_the_arm_cannot_leave_safely_makes_the_action_infeasible(setup: 
     with pytest.raises(TrajectoryError, match="from the arm's start"):
         setup.timer.duration(pick, passage=Passage(low))  # the cached answer, raised afresh
     assert setup.timer.duration(pick).total_s > 0.0
+
+
+def test_without_a_push_rest_a_push_goes_home_and_is_priced_so(setup: Setup) -> None:
+    """``robot.push_rest_joints_rad: null`` (the paper's home after every action): the push's last move is
+    "home", as ``Rest`` labels it, and the next action starts at home (None)."""
+    config = load_config(None, {"scenario.n_objects": 4, "robot.push_rest_joints_rad": None})
+    greedy = make_planners(config, T_table_base(config.mounting), setup.motion)["greedy"]
+    assert isinstance(greedy, GreedyPlanner) and isinstance(greedy.feasibility, ReachabilityCheck)
+    timer = ActionTimer(setup.motion, config, greedy.feasibility)
+    push = next(a for a, _ in feasible(setup) if isinstance(a, PushAction))
+    assert timer.duration(push).segments[-1][0] == "home"
+    assert timer.rest_after(push) is None
+    # Whatever form the home joints are given in (here the config's tuple, not an array).
+    robot = config.robot
+    check = ReachabilityCheck(setup.motion, robot.home_joints_rad, robot.push_posture_joints_rad)
+    assert check.rest_after(push) is check.home

@@ -136,8 +136,10 @@ class ReachabilityCheck:
         self._home = np.asarray(home_joints, dtype=np.float64)
         seed = home_joints if push_seed_joints is None else push_seed_joints
         self._push_seed = np.asarray(seed, dtype=np.float64)
-        rest = home_joints if push_rest_joints is None else push_rest_joints
-        self._push_rest = np.asarray(rest, dtype=np.float64)
+        # The same object as home when there is no push rest: rest_after's callers tell them apart by
+        # identity (home after a push labels, prices and checks its move as "home").
+        self._push_rest = (self._home if push_rest_joints is None
+                           else np.asarray(push_rest_joints, dtype=np.float64))
         self._table = table
 
     @property
