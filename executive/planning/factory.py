@@ -24,6 +24,7 @@ from executive.planning.pick_only import PickOnlyPlanner
 from executive.planning.predict import PushPredictor
 from executive.planning.push_lines import PushLines
 from executive.planning.push_model import PushModelParams, load_params
+from executive.planning.reach import OverheadReach
 from executive.planning.sweep import ArmSweeps
 
 
@@ -83,9 +84,11 @@ def make_planners(
     )
     clearance = FingerClearance(keyframes, config.object_spec.radius_m)
     push = make_push_model(config, T_table_base, motion.kinematics, keyframes, push_params, geometry)
-    greedy = GreedyPlanner(keyframes, push.predictor, feasibility, config, push.lines, clearance=clearance)
+    reach = OverheadReach(keyframes, motion.kinematics, home, T_table_base)
+    greedy = GreedyPlanner(keyframes, push.predictor, feasibility, config, push.lines, clearance=clearance,
+                           reach=reach)
     return {
         "greedy": greedy,
         "lookahead": LookaheadPlanner(greedy, ActionTimer(motion, config, feasibility), config),
-        "pick-only": PickOnlyPlanner(keyframes, feasibility, config, clearance=clearance),
+        "pick-only": PickOnlyPlanner(keyframes, feasibility, config, clearance=clearance, reach=reach),
     }

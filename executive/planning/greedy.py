@@ -37,6 +37,7 @@ from executive.planning.placement import (
 )
 from executive.planning.predict import PushPredictor, objects_off_table
 from executive.planning.push_lines import MAX_BACKOFF_M, PushLines
+from executive.planning.reach import OverheadReach
 from executive.world import WorldState
 
 log = logging.getLogger(__name__)
@@ -50,6 +51,10 @@ MIN_IMPROVEMENT_M = 1e-6
 # (n = 8, seed 1: predicted 1.7 cm inside the near edge, fell off it in PyBullet).
 EDGE_SAFETY_M = 0.03
 MOVED_M = 0.005  # objects the push is predicted to move less than this are left out of the edge check
+# Nor is it offered if it is predicted to leave an object outside its goal closer than this to the
+# overhead grasp's outer reach: no push pulls it back, so beyond the reach it is stranded (n = 10,
+# seed 8: two red objects carried past the blue goal, 3 cm beyond the pregrasp's reach).
+REACH_SAFETY_M = 0.05
 
 UNBLOCK_ATTEMPTS = 8  # place spots tried per blocking neighbour
 # Random free spots, not the snuggest: the snuggest is where the neighbour already boxes the object in.
@@ -71,9 +76,11 @@ class GreedyPlanner:
         name: str = "greedy",
         place_tiers: tuple[PlaceTier, ...] = PLACE_TIERS,
         clearance: FingerClearance | None = None,
+        reach: OverheadReach | None = None,
     ) -> None:
         self.name = name
         self._place_tiers = place_tiers
+        self._reach = reach
         self._keyframes = keyframes
         self._predictor = predictor
         self._push_lines = push_lines
@@ -114,7 +121,8 @@ class GreedyPlanner:
         for object_id in world.misplaced():
             if ("pick", object_id) not in excluded:
                 pick = pick_place_candidate(
-                    world, object_id, self._config, rng, self._keyframes, self._clearance, self._place_tiers
+                    world, object_id, self._config, rng, self._keyframes, self._clearance, self._place_tiers,
+                    self._reach,
                 )
                 if pick is not None:
                     scored.append(pick)
@@ -158,6 +166,10 @@ class GreedyPlanner:
         if fallen:
             log.debug("push of object %d leaves %s at or over a table edge", action.object_id, fallen)
             return False
+        stranded = self._out_of_reach(candidate.predicted, moved)
+        if stranded:
+            log.debug("push of object %d leaves misplaced %s at the arm's reach", action.object_id, stranded)
+            return False
         # A push that gathers a misplaced object into a cluster can leave it where no pick reaches
         # it and no push improves (n = 8, seed 2: two objects stranded among sorted ones).
         boxed_in = () if allow_boxing_in else misplaced_without_grasp(candidate.predicted, self._clearance)
@@ -165,6 +177,17 @@ class GreedyPlanner:
             log.debug("push of object %d boxes in misplaced %s", action.object_id, boxed_in)
             return False
         return True
+
+    def _out_of_reach(self, predicted: WorldState, moved: set[int]) -> list[int]:
+        """Moved objects left outside their goal within REACH_SAFETY_M of the overhead reach (or past)."""
+        if self._reach is None:
+            return []
+        misplaced = [i for i in predicted.misplaced() if i in moved]
+        if not misplaced:
+            return []
+        points = np.array([predicted.object(i).p_table_object for i in misplaced], dtype=np.float64)
+        near = ~self._reach.within(points, REACH_SAFETY_M)
+        return [i for i, out in zip(misplaced, near, strict=True) if out]
 
     def is_safe(self, world: WorldState, candidate: ScoredAction) -> bool:
         """Whether a candidate passes this planner's safety rules (the lookahead planner shares them)."""
@@ -237,7 +260,7 @@ class GreedyPlanner:
                 for _ in range(UNBLOCK_ATTEMPTS):
                     move = pick_place_candidate(
                         world, blocker.object_id, self._config, rng, self._keyframes, self._clearance,
-                        UNBLOCK_PLACE_TIERS,
+                        UNBLOCK_PLACE_TIERS, self._reach,
                     )
                     if move is None:
                         break

@@ -14,6 +14,7 @@ from executive.planning.feasibility import FeasibilityCheck
 from executive.planning.grasp import FingerClearance
 from executive.planning.keyframes import KeyframeBuilder
 from executive.planning.placement import PLACE_TIERS, PlaceTier, pick_place_candidate
+from executive.planning.reach import OverheadReach
 from executive.world import WorldState
 
 log = logging.getLogger(__name__)
@@ -35,9 +36,11 @@ class PickOnlyPlanner:
         name: str = "pick-only",
         place_tiers: tuple[PlaceTier, ...] = PLACE_TIERS,
         clearance: FingerClearance | None = None,
+        reach: OverheadReach | None = None,
     ) -> None:
         self.name = name
         self._place_tiers = place_tiers
+        self._reach = reach
         self._keyframes = keyframes
         self._feasibility = feasibility
         self._config = config
@@ -57,7 +60,8 @@ class PickOnlyPlanner:
         for index in rng.permutation(len(allowed)):
             object_id = allowed[int(index)]
             chosen = pick_place_candidate(
-                world, object_id, self._config, rng, self._keyframes, self._clearance, self._place_tiers
+                world, object_id, self._config, rng, self._keyframes, self._clearance, self._place_tiers,
+                self._reach,
             )
             if chosen is None or not self._feasibility.ok(chosen.action, q_start):
                 continue

@@ -18,6 +18,7 @@ from executive.config import RunConfig
 from executive.planning.actions import ScoredAction
 from executive.planning.grasp import FingerClearance
 from executive.planning.keyframes import KeyframeBuilder
+from executive.planning.reach import OverheadReach
 from executive.world import GoalRegion, WorldState
 
 log = logging.getLogger(__name__)
@@ -50,6 +51,8 @@ PACKING_SNUG_CAP_M = 0.05  # beyond this a neighbour does not make a spot any le
 # A placed object keeps at least this much table beyond its rim: a goal circle may reach past the near
 # edge, and an object released on the edge tips off it (seen in PyBullet, n = 8, seed 5).
 PLACE_EDGE_MARGIN_M = 0.02
+# A place spot keeps this far inside the overhead grasp's reach (the reach's bisection is 4 mm coarse).
+PLACE_REACH_MARGIN_M = 0.01
 
 
 @dataclass(frozen=True)
@@ -71,8 +74,10 @@ def sample_place_spot(
     rng: np.random.Generator,
     clearance: FingerClearance,
     tiers: tuple[PlaceTier, ...] = PLACE_TIERS,
+    reach: OverheadReach | None = None,
 ) -> PlaceSpot | None:
-    """A free spot in the object's goal region with a finger-clear yaw (see PLACE_TIERS), or None."""
+    """A free spot in the object's goal region with a finger-clear yaw (see PLACE_TIERS), or None;
+    with ``reach``, only spots the overhead grasp reaches."""
     goal = world.goal_for(world.object(object_id).colour)
     r = config.object_spec.radius_m
     padding = config.robot.place_padding_m
@@ -87,7 +92,7 @@ def sample_place_spot(
         if disc_radius_m <= 0.0:
             continue
         spot = _free_spot(
-            goal, disc_radius_m, 2.0 * r + extra_m, others, on_table, tier.packed, clearance, rng
+            goal, disc_radius_m, 2.0 * r + extra_m, others, on_table, tier.packed, clearance, rng, reach
         )
         if spot is not None:
             return spot
@@ -103,6 +108,7 @@ def _free_spot(
     packed: bool,
     clearance: FingerClearance,
     rng: np.random.Generator,
+    reach: OverheadReach | None = None,
 ) -> PlaceSpot | None:
     """Uniform samples in the disc; the first usable one, or with ``packed`` the most packing one."""
     rho = disc_radius_m * np.sqrt(rng.random(PLACE_SAMPLES_PER_TIER))
@@ -119,6 +125,8 @@ def _free_spot(
         (points[:, 0] >= x_min) & (points[:, 0] <= x_max) & (points[:, 1] >= y_min) & (points[:, 1] <= y_max)
     )
     free = (nearest_m >= min_gap_m) & inside
+    if reach is not None and np.any(free):
+        free[free] = reach.within(points[free], PLACE_REACH_MARGIN_M)
     if not np.any(free):
         return None
     yaw_offset = np.full(len(points), np.nan)
@@ -142,14 +150,16 @@ def pick_place_candidate(
     keyframes: KeyframeBuilder,
     clearance: FingerClearance,
     tiers: tuple[PlaceTier, ...] = PLACE_TIERS,
+    reach: OverheadReach | None = None,
 ) -> ScoredAction | None:
-    """The pick-and-place of one object with its (certain) outcome; None when it cannot be offered."""
+    """The pick-and-place of one object with its (certain) outcome; None when it cannot be offered
+    (``reach``: place spots only where the overhead grasp reaches)."""
     obj = world.object(object_id)
     grasp_yaw = clearance.best_offset_rad(obj.p_table_object, _others(world, object_id))
     if grasp_yaw is None:
         log.debug("pick of object %d: no yaw clears the fingers of its neighbours", object_id)
         return None
-    spot = sample_place_spot(world, object_id, config, rng, clearance, tiers)
+    spot = sample_place_spot(world, object_id, config, rng, clearance, tiers, reach)
     if spot is None:
         log.debug("pick of object %d: no free spot in its goal", object_id)
         return None
