@@ -408,3 +408,38 @@ def test_greedy_frees_a_boxed_in_object_by_moving_a_sorted_neighbour(
         world = move.predicted
     assert move.action.object_id == 0 and 1 <= len(moved) <= 4
     assert misplaced_without_grasp(world, clearance) == ()
+
+
+def test_greedy_parks_a_sorted_neighbour_beside_its_goal_when_no_spot_inside_frees_the_boxed_in_object(
+    planners: dict[str, GreedyPlanner | PickOnlyPlanner],
+) -> None:
+    """The table of n = 10 seed 9 (camera) where both planners gave up: a blue object in the middle of
+    the red goal among five red ones, and every spot of that goal still within its open fingers' reach.
+    Moving one red neighbour just outside the goal frees it (the heuristic rises by less than the blue
+    one's pick then gains), so the plan is that parking, then the blue pick, then the red one back."""
+    from executive.planning.grasp import misplaced_without_grasp
+
+    greedy = planners["greedy"]
+    assert isinstance(greedy, GreedyPlanner)
+    red_goal = GoalRegion(Colour.RED, (0.450, 0.447), 0.095)
+    blue_goal = GoalRegion(Colour.BLUE, (0.452, 0.155), 0.095)
+    reds = [(0.396, 0.458), (0.487, 0.370), (0.530, 0.439), (0.402, 0.382), (0.443, 0.529)]
+    objects = (ObjectState(0, Colour.BLUE, (0.463, 0.445)),
+               *(ObjectState(i + 1, Colour.RED, p) for i, p in enumerate(reds)))
+    world = WorldState(objects, (red_goal, blue_goal))
+    clearance = FingerClearance(greedy.keyframes, R)
+    assert misplaced_without_grasp(world, clearance) == (0,)
+    no_pushes = frozenset(("push", i) for i in range(6))
+    rng = np.random.default_rng(0)
+    park = greedy.plan(world, rng, excluded=no_pushes).chosen
+    parked = park.action.object_id
+    assert park.action.kind == "pick" and parked != 0
+    p_parked = park.predicted.object(parked).p_table_object
+    assert not red_goal.contains(p_parked) and red_goal.distance_outside(p_parked) < 0.05
+    assert world.heuristic() < park.predicted_heuristic < world.heuristic() + blue_goal.distance_outside(
+        world.object(0).p_table_object)
+    assert misplaced_without_grasp(park.predicted, clearance) == ()
+    then = greedy.plan(park.predicted, rng, excluded=no_pushes).chosen
+    assert then.action.kind == "pick" and then.action.object_id == 0
+    back = greedy.plan(then.predicted, rng, excluded=no_pushes).chosen
+    assert back.action.object_id == parked and back.predicted.all_sorted()

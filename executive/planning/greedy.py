@@ -33,6 +33,7 @@ from executive.planning.placement import (
     PLACE_TIERS,
     REFERENCE_PLACE_TIERS,
     PlaceTier,
+    parking_candidate,
     pick_place_candidate,
 )
 from executive.planning.predict import PushPredictor, objects_off_table
@@ -273,6 +274,36 @@ class GreedyPlanner:
                     if self._feasibility.ok(move.action, q_start):
                         log.debug("moving object %d frees stranded object %d", blocker.object_id, stuck)
                         return move
+        return self._parking(world, rng, excluded, q_start)
+
+    def _parking(
+        self, world: WorldState, rng: np.random.Generator, excluded: frozenset[ActionKey],
+        q_start: JointVector | None,
+    ) -> ScoredAction | None:
+        """Unblocking's last resort: park a sorted neighbour just outside its goal when that alone frees
+        the stranded object, and picking the stranded one then gains more than the parking cost (so
+        the next decision picks it rather than putting the neighbour back in its way)."""
+        reach_m = self._clearance.fingers.reach_m(self._config.object_spec.radius_m)
+        for stuck in misplaced_without_grasp(world, self._clearance):
+            obj = world.object(stuck)
+            gain_m = world.goal_for(obj.colour).distance_outside(obj.p_table_object)
+            blockers = sorted(
+                (o for o in world.objects if o.object_id != stuck
+                 and math.dist(o.p_table_object, obj.p_table_object) < reach_m
+                 and o.object_id not in world.misplaced() and ("pick", o.object_id) not in excluded),
+                key=lambda o: math.dist(o.p_table_object, obj.p_table_object),
+            )
+            for blocker in blockers:
+                move = parking_candidate(world, blocker.object_id, self._config, rng, self._keyframes,
+                                         self._clearance, obj.p_table_object, self._reach)
+                if move is None or move.predicted_heuristic - world.heuristic() >= gain_m - MIN_IMPROVEMENT_M:
+                    continue
+                if stuck in misplaced_without_grasp(move.predicted, self._clearance):
+                    continue
+                if self._feasibility.ok(move.action, q_start):
+                    log.debug("parking object %d beside its goal frees stranded object %d", blocker.object_id,
+                              stuck)
+                    return move
         return None
 
 

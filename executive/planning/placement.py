@@ -15,7 +15,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from executive.config import RunConfig
-from executive.planning.actions import ScoredAction
+from executive.planning.actions import PickPlaceAction, ScoredAction
 from executive.planning.grasp import FingerClearance
 from executive.planning.keyframes import KeyframeBuilder
 from executive.planning.reach import OverheadReach
@@ -51,6 +51,9 @@ PACKING_SNUG_CAP_M = 0.05  # beyond this a neighbour does not make a spot any le
 # A placed object keeps at least this much table beyond its rim: a goal circle may reach past the near
 # edge, and an object released on the edge tips off it (seen in PyBullet, n = 8, seed 5).
 PLACE_EDGE_MARGIN_M = 0.02
+# Parking spots (parking_candidate) lie in a band this far outside the goal circle, this wide.
+PARKING_OUTSIDE_M = 0.045
+PARKING_BAND_M = 0.10
 # A place spot keeps this far inside the overhead grasp's reach (the reach's bisection is 4 mm coarse).
 PLACE_REACH_MARGIN_M = 0.01
 
@@ -142,6 +145,61 @@ def _free_spot(
     return PlaceSpot((float(points[index, 0]), float(points[index, 1])), float(yaw_offset[index]))
 
 
+def parking_candidate(
+    world: WorldState,
+    object_id: int,
+    config: RunConfig,
+    rng: np.random.Generator,
+    keyframes: KeyframeBuilder,
+    clearance: FingerClearance,
+    keep_clear_of: tuple[float, float],
+    reach: OverheadReach | None = None,
+) -> ScoredAction | None:
+    """A pick-and-place of a sorted object to a free spot just outside its goal, out of the open
+    fingers' reach of ``keep_clear_of`` (a stranded object it boxes in), nearest the goal first so it
+    costs the heuristic least; None when the object has no clear grasp or no such spot exists.
+
+    The last resort of greedy's unblocking, when no spot inside the goal is far enough from the
+    stranded object (a misplaced object in the middle of the other colour's goal, n = 10 seed 9)."""
+    obj = world.object(object_id)
+    others = _others(world, object_id)
+    grasp_yaw = clearance.best_offset_rad(obj.p_table_object, others)
+    if grasp_yaw is None:
+        return None
+    goal = world.goal_for(obj.colour)
+    r = config.object_spec.radius_m
+    inner_m = goal.radius_m + PARKING_OUTSIDE_M
+    rho = np.sqrt(rng.uniform(inner_m**2, (inner_m + PARKING_BAND_M) ** 2, PLACE_SAMPLES_PER_TIER))
+    theta = rng.uniform(0.0, 2.0 * math.pi, PLACE_SAMPLES_PER_TIER)
+    points = np.column_stack(
+        [goal.p_table_centre[0] + rho * np.cos(theta), goal.p_table_centre[1] + rho * np.sin(theta)]
+    )
+    inset_m = r + PLACE_EDGE_MARGIN_M
+    x_min, x_max, y_min, y_max = config.table.bounds()
+    ok = ((points[:, 0] >= x_min + inset_m) & (points[:, 0] <= x_max - inset_m)
+          & (points[:, 1] >= y_min + inset_m) & (points[:, 1] <= y_max - inset_m))
+    if others.shape[0]:
+        nearest_m = np.min(np.linalg.norm(points[:, None, :] - others[None, :, :], axis=2), axis=1)
+        ok &= nearest_m >= 2.0 * r + config.robot.place_padding_m
+    ok &= np.linalg.norm(points - np.asarray(keep_clear_of), axis=1) >= clearance.fingers.reach_m(r)
+    if reach is not None and np.any(ok):
+        ok[ok] = reach.within(points[ok], PLACE_REACH_MARGIN_M)
+    if not np.any(ok):
+        return None
+    yaw_offset = np.full(len(points), np.nan)
+    yaw_offset[ok] = clearance.first_clear(clearance.clear_offsets(points[ok], others))
+    usable = np.flatnonzero(~np.isnan(yaw_offset))
+    if usable.size == 0:
+        return None
+    index = int(usable[np.argmin(rho[usable])])
+    spot = (float(points[index, 0]), float(points[index, 1]))
+    action = keyframes.pick_place(
+        object_id, obj.p_table_object, spot,
+        grasp_yaw_offset_rad=grasp_yaw, place_yaw_offset_rad=float(yaw_offset[index]),
+    )
+    return _scored(world, action, spot)
+
+
 def pick_place_candidate(
     world: WorldState,
     object_id: int,
@@ -167,7 +225,12 @@ def pick_place_candidate(
         object_id, obj.p_table_object, spot.p_table,
         grasp_yaw_offset_rad=grasp_yaw, place_yaw_offset_rad=spot.yaw_offset_rad,
     )
+    return _scored(world, action, spot.p_table)
+
+
+def _scored(world: WorldState, action: PickPlaceAction, p_table_place: tuple[float, float]) -> ScoredAction:
+    """The pick-and-place with its certain outcome: the object at the place, the others untouched."""
     after = world.with_objects(
-        tuple(o.moved_to(spot.p_table) if o.object_id == object_id else o for o in world.objects)
+        tuple(o.moved_to(p_table_place) if o.object_id == action.object_id else o for o in world.objects)
     )
     return ScoredAction(action, after, after.heuristic())
