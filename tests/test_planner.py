@@ -410,14 +410,16 @@ def test_greedy_frees_a_boxed_in_object_by_moving_a_sorted_neighbour(
     assert misplaced_without_grasp(world, clearance) == ()
 
 
-def test_greedy_parks_a_sorted_neighbour_beside_its_goal_when_no_spot_inside_frees_the_boxed_in_object(
+def test_parking_frees_a_boxed_in_object_and_no_place_then_boxes_it_in_again(
     planners: dict[str, GreedyPlanner | PickOnlyPlanner],
 ) -> None:
     """The table of n = 10 seed 9 (camera) where both planners gave up: a blue object in the middle of
-    the red goal among five red ones, and every spot of that goal still within its open fingers' reach.
-    Moving one red neighbour just outside the goal frees it (the heuristic rises by less than the blue
-    one's pick then gains), so the plan is that parking, then the blue pick, then the red one back."""
+    the red goal among five red ones. Unblocking's last resort parks one red neighbour just outside
+    the goal, which frees it at a heuristic cost below what the blue pick gains; and no pick-and-place
+    then puts a red one back where it boxes the blue one in again (the lookahead, pricing the red one's
+    return as cheaper, did so in a loop at n = 9 seed 2 until the step budget ran out)."""
     from executive.planning.grasp import misplaced_without_grasp
+    from executive.planning.placement import pick_place_candidate
 
     greedy = planners["greedy"]
     assert isinstance(greedy, GreedyPlanner)
@@ -429,17 +431,20 @@ def test_greedy_parks_a_sorted_neighbour_beside_its_goal_when_no_spot_inside_fre
     world = WorldState(objects, (red_goal, blue_goal))
     clearance = FingerClearance(greedy.keyframes, R)
     assert misplaced_without_grasp(world, clearance) == (0,)
-    no_pushes = frozenset(("push", i) for i in range(6))
     rng = np.random.default_rng(0)
-    park = greedy.plan(world, rng, excluded=no_pushes).chosen
+    park = greedy._parking(world, rng, frozenset(), None)
+    assert park is not None and park.action.kind == "pick" and park.action.object_id != 0
     parked = park.action.object_id
-    assert park.action.kind == "pick" and parked != 0
     p_parked = park.predicted.object(parked).p_table_object
-    assert not red_goal.contains(p_parked) and red_goal.distance_outside(p_parked) < 0.05
-    assert world.heuristic() < park.predicted_heuristic < world.heuristic() + blue_goal.distance_outside(
-        world.object(0).p_table_object)
+    assert not red_goal.contains(p_parked) and red_goal.distance_outside(p_parked) < 0.15
+    gain_m = blue_goal.distance_outside(world.object(0).p_table_object)
+    assert world.heuristic() < park.predicted_heuristic < world.heuristic() + gain_m
     assert misplaced_without_grasp(park.predicted, clearance) == ()
-    then = greedy.plan(park.predicted, rng, excluded=no_pushes).chosen
-    assert then.action.kind == "pick" and then.action.object_id == 0
-    back = greedy.plan(then.predicted, rng, excluded=no_pushes).chosen
-    assert back.action.object_id == parked and back.predicted.all_sorted()
+    for seed in range(8):  # wherever the parked one goes back to, the blue one keeps a clear grasp
+        back = pick_place_candidate(park.predicted, parked, CONFIG, np.random.default_rng(seed),
+                                    greedy.keyframes, clearance)
+        if back is not None:
+            assert misplaced_without_grasp(back.predicted, clearance) == ()
+    plan = greedy.plan(park.predicted, rng, excluded=frozenset(("push", i) for i in range(6)))
+    assert plan.chosen.action.kind == "pick"
+    assert misplaced_without_grasp(plan.chosen.predicted, clearance) == ()

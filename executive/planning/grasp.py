@@ -113,6 +113,11 @@ class FingerClearance:
         self.fingers = fingers
         self.offsets_rad = yaw_offsets_rad(yaw_step_rad)
 
+    @property
+    def radius_m(self) -> float:
+        """The objects' radius the clearances are computed for."""
+        return self._radius_m
+
     def clear_offsets(
         self, p_table_xy: NDArray[np.float64], others: NDArray[np.float64]
     ) -> NDArray[np.bool_]:

@@ -46,6 +46,7 @@ PLACE_TIERS = (
     PlaceTier(0.005, 0.004, packed=True),
 )
 REFERENCE_PLACE_TIERS = (PlaceTier(None, None, packed=False), *PLACE_TIERS)
+BOXING_IN_TRIES = 64  # best-scored spots tried in turn before a tier gives up for boxing an object in
 PLACE_SAMPLES_PER_TIER = 2048  # 512 missed the one small usable pocket of a crowded goal (tests)
 PACKING_SNUG_CAP_M = 0.05  # beyond this a neighbour does not make a spot any less snug
 # A placed object keeps at least this much table beyond its rim: a goal circle may reach past the near
@@ -85,6 +86,9 @@ def sample_place_spot(
     r = config.object_spec.radius_m
     padding = config.robot.place_padding_m
     others = _others(world, object_id)
+    misplaced = np.array(
+        [world.object(i).p_table_object for i in world.misplaced() if i != object_id], dtype=np.float64
+    ).reshape(-1, 2)
     inset_m = r + PLACE_EDGE_MARGIN_M
     x_min, x_max, y_min, y_max = config.table.bounds()
     on_table = (x_min + inset_m, x_max - inset_m, y_min + inset_m, y_max - inset_m)
@@ -95,7 +99,8 @@ def sample_place_spot(
         if disc_radius_m <= 0.0:
             continue
         spot = _free_spot(
-            goal, disc_radius_m, 2.0 * r + extra_m, others, on_table, tier.packed, clearance, rng, reach
+            goal, disc_radius_m, 2.0 * r + extra_m, others, on_table, tier.packed, clearance, rng, reach,
+            misplaced,
         )
         if spot is not None:
             return spot
@@ -112,8 +117,12 @@ def _free_spot(
     clearance: FingerClearance,
     rng: np.random.Generator,
     reach: OverheadReach | None = None,
+    misplaced: NDArray[np.float64] | None = None,
 ) -> PlaceSpot | None:
-    """Uniform samples in the disc; the first usable one, or with ``packed`` the most packing one."""
+    """Uniform samples in the disc; the first usable one, or with ``packed`` the most packing one.
+
+    A spot that would box in one of the ``misplaced`` objects' positions (leave its open fingers no
+    clear yaw, or crowd one already without one) is passed over for the next (see :func:`_boxes_in`)."""
     rho = disc_radius_m * np.sqrt(rng.random(PLACE_SAMPLES_PER_TIER))
     theta = 2.0 * math.pi * rng.random(PLACE_SAMPLES_PER_TIER)
     points = np.column_stack(
@@ -137,12 +146,32 @@ def _free_spot(
     usable = ~np.isnan(yaw_offset)
     if not np.any(usable):
         return None
+    candidates = np.flatnonzero(usable)
     if packed:
         score = rho - np.minimum(nearest_m - min_gap_m, PACKING_SNUG_CAP_M)
-        index = int(np.argmax(np.where(usable, score, -np.inf)))
-    else:
-        index = int(np.flatnonzero(usable)[0])
-    return PlaceSpot((float(points[index, 0]), float(points[index, 1])), float(yaw_offset[index]))
+        candidates = candidates[np.argsort(-score[candidates], kind="stable")]
+    for index in candidates[:BOXING_IN_TRIES]:
+        spot = (float(points[index, 0]), float(points[index, 1]))
+        if misplaced is None or not _boxes_in(spot, misplaced, others, clearance):
+            return PlaceSpot(spot, float(yaw_offset[index]))
+    return None
+
+
+def _boxes_in(
+    spot: tuple[float, float], misplaced: NDArray[np.float64], others: NDArray[np.float64],
+    clearance: FingerClearance,
+) -> bool:
+    """Whether an object placed at ``spot`` reaches the open fingers of a misplaced object that then has
+    no clear yaw. Such a place would strand it, or put back a neighbour that unblocking just parked
+    (the lookahead did so in a loop: n = 9 seed 2)."""
+    reach_m = clearance.fingers.reach_m(clearance.radius_m)
+    for p in misplaced:
+        if math.dist(spot, (float(p[0]), float(p[1]))) >= reach_m:
+            continue
+        neighbours = others[np.linalg.norm(others - p, axis=1) > 1e-9]
+        if clearance.best_offset_rad((float(p[0]), float(p[1])), np.vstack([neighbours, [spot]])) is None:
+            return True
+    return False
 
 
 def parking_candidate(
