@@ -282,7 +282,8 @@ class GreedyPlanner:
     ) -> ScoredAction | None:
         """Unblocking's last resort: park a sorted neighbour just outside its goal when that alone frees
         the stranded object, and picking the stranded one then gains more than the parking cost (so
-        the next decision picks it rather than putting the neighbour back in its way)."""
+        greedy's next decision picks it). No planner puts the neighbour back in its way meanwhile:
+        place spots never box a misplaced object in (``placement._boxes_in``)."""
         reach_m = self._clearance.fingers.reach_m(self._config.object_spec.radius_m)
         for stuck in misplaced_without_grasp(world, self._clearance):
             obj = world.object(stuck)

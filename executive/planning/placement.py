@@ -89,9 +89,7 @@ def sample_place_spot(
     misplaced = np.array(
         [world.object(i).p_table_object for i in world.misplaced() if i != object_id], dtype=np.float64
     ).reshape(-1, 2)
-    inset_m = r + PLACE_EDGE_MARGIN_M
-    x_min, x_max, y_min, y_max = config.table.bounds()
-    on_table = (x_min + inset_m, x_max - inset_m, y_min + inset_m, y_max - inset_m)
+    on_table = _placeable_bounds(config)
     for tier in tiers:
         margin_m = padding if tier.boundary_margin_m is None else tier.boundary_margin_m
         extra_m = padding if tier.extra_gap_m is None else tier.extra_gap_m
@@ -105,6 +103,19 @@ def sample_place_spot(
         if spot is not None:
             return spot
     return None
+
+
+def _placeable_bounds(config: RunConfig) -> tuple[float, float, float, float]:
+    """Where a placed object's centre may go: the table, inset by its radius and PLACE_EDGE_MARGIN_M."""
+    inset_m = config.object_spec.radius_m + PLACE_EDGE_MARGIN_M
+    x_min, x_max, y_min, y_max = config.table.bounds()
+    return (x_min + inset_m, x_max - inset_m, y_min + inset_m, y_max - inset_m)
+
+
+def _within(points: NDArray[np.float64], bounds: tuple[float, float, float, float]) -> NDArray[np.bool_]:
+    x_min, x_max, y_min, y_max = bounds
+    x, y = points[:, 0], points[:, 1]
+    return (x >= x_min) & (x <= x_max) & (y >= y_min) & (y <= y_max)
 
 
 def _free_spot(
@@ -132,11 +143,7 @@ def _free_spot(
         nearest_m = np.full(len(points), np.inf)
     else:
         nearest_m = np.min(np.linalg.norm(points[:, None, :] - others[None, :, :], axis=2), axis=1)
-    x_min, x_max, y_min, y_max = on_table
-    inside = (
-        (points[:, 0] >= x_min) & (points[:, 0] <= x_max) & (points[:, 1] >= y_min) & (points[:, 1] <= y_max)
-    )
-    free = (nearest_m >= min_gap_m) & inside
+    free = (nearest_m >= min_gap_m) & _within(points, on_table)
     if reach is not None and np.any(free):
         free[free] = reach.within(points[free], PLACE_REACH_MARGIN_M)
     if not np.any(free):
@@ -203,10 +210,7 @@ def parking_candidate(
     points = np.column_stack(
         [goal.p_table_centre[0] + rho * np.cos(theta), goal.p_table_centre[1] + rho * np.sin(theta)]
     )
-    inset_m = r + PLACE_EDGE_MARGIN_M
-    x_min, x_max, y_min, y_max = config.table.bounds()
-    ok = ((points[:, 0] >= x_min + inset_m) & (points[:, 0] <= x_max - inset_m)
-          & (points[:, 1] >= y_min + inset_m) & (points[:, 1] <= y_max - inset_m))
+    ok = _within(points, _placeable_bounds(config))
     if others.shape[0]:
         nearest_m = np.min(np.linalg.norm(points[:, None, :] - others[None, :, :], axis=2), axis=1)
         ok &= nearest_m >= 2.0 * r + config.robot.place_padding_m
