@@ -285,13 +285,14 @@ class GreedyPlanner:
         greedy's next decision picks it). No planner puts the neighbour back in its way meanwhile:
         place spots never box a misplaced object in (``placement._boxes_in``)."""
         reach_m = self._clearance.fingers.reach_m(self._config.object_spec.radius_m)
+        misplaced = world.misplaced()
         for stuck in misplaced_without_grasp(world, self._clearance):
             obj = world.object(stuck)
             gain_m = world.goal_for(obj.colour).distance_outside(obj.p_table_object)
             blockers = sorted(
                 (o for o in world.objects if o.object_id != stuck
                  and math.dist(o.p_table_object, obj.p_table_object) < reach_m
-                 and o.object_id not in world.misplaced() and ("pick", o.object_id) not in excluded),
+                 and o.object_id not in misplaced and ("pick", o.object_id) not in excluded),
                 key=lambda o: math.dist(o.p_table_object, obj.p_table_object),
             )
             for blocker in blockers:

@@ -118,6 +118,29 @@ def _within(points: NDArray[np.float64], bounds: tuple[float, float, float, floa
     return (x >= x_min) & (x <= x_max) & (y >= y_min) & (y <= y_max)
 
 
+def _usable(
+    points: NDArray[np.float64], others: NDArray[np.float64], min_gap_m: float,
+    bounds: tuple[float, float, float, float], clearance: FingerClearance, reach: OverheadReach | None,
+    also: NDArray[np.bool_] | None = None,
+) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """For candidate place points: the distance to the nearest other object, and the finger-clear yaw
+    offset where the point is free (``min_gap_m`` from every other object), on the placeable table,
+    within ``reach`` and ``also`` allowed; NaN where it is not."""
+    if others.shape[0] == 0:
+        nearest_m = np.full(len(points), np.inf)
+    else:
+        nearest_m = np.min(np.linalg.norm(points[:, None, :] - others[None, :, :], axis=2), axis=1)
+    free = (nearest_m >= min_gap_m) & _within(points, bounds)
+    if also is not None:
+        free &= also
+    if reach is not None and np.any(free):
+        free[free] = reach.within(points[free], PLACE_REACH_MARGIN_M)
+    yaw_offset = np.full(len(points), np.nan)
+    if np.any(free):
+        yaw_offset[free] = clearance.first_clear(clearance.clear_offsets(points[free], others))
+    return nearest_m, yaw_offset
+
+
 def _free_spot(
     goal: GoalRegion,
     disc_radius_m: float,
@@ -139,21 +162,10 @@ def _free_spot(
     points = np.column_stack(
         [goal.p_table_centre[0] + rho * np.cos(theta), goal.p_table_centre[1] + rho * np.sin(theta)]
     )
-    if others.shape[0] == 0:
-        nearest_m = np.full(len(points), np.inf)
-    else:
-        nearest_m = np.min(np.linalg.norm(points[:, None, :] - others[None, :, :], axis=2), axis=1)
-    free = (nearest_m >= min_gap_m) & _within(points, on_table)
-    if reach is not None and np.any(free):
-        free[free] = reach.within(points[free], PLACE_REACH_MARGIN_M)
-    if not np.any(free):
+    nearest_m, yaw_offset = _usable(points, others, min_gap_m, on_table, clearance, reach)
+    candidates = np.flatnonzero(~np.isnan(yaw_offset))
+    if candidates.size == 0:
         return None
-    yaw_offset = np.full(len(points), np.nan)
-    yaw_offset[free] = clearance.first_clear(clearance.clear_offsets(points[free], others))
-    usable = ~np.isnan(yaw_offset)
-    if not np.any(usable):
-        return None
-    candidates = np.flatnonzero(usable)
     if packed:
         score = rho - np.minimum(nearest_m - min_gap_m, PACKING_SNUG_CAP_M)
         candidates = candidates[np.argsort(-score[candidates], kind="stable")]
@@ -210,17 +222,10 @@ def parking_candidate(
     points = np.column_stack(
         [goal.p_table_centre[0] + rho * np.cos(theta), goal.p_table_centre[1] + rho * np.sin(theta)]
     )
-    ok = _within(points, _placeable_bounds(config))
-    if others.shape[0]:
-        nearest_m = np.min(np.linalg.norm(points[:, None, :] - others[None, :, :], axis=2), axis=1)
-        ok &= nearest_m >= 2.0 * r + config.robot.place_padding_m
-    ok &= np.linalg.norm(points - np.asarray(keep_clear_of), axis=1) >= clearance.fingers.reach_m(r)
-    if reach is not None and np.any(ok):
-        ok[ok] = reach.within(points[ok], PLACE_REACH_MARGIN_M)
-    if not np.any(ok):
-        return None
-    yaw_offset = np.full(len(points), np.nan)
-    yaw_offset[ok] = clearance.first_clear(clearance.clear_offsets(points[ok], others))
+    clear_of_stranded = (np.linalg.norm(points - np.asarray(keep_clear_of), axis=1)
+                         >= clearance.fingers.reach_m(r))
+    _, yaw_offset = _usable(points, others, 2.0 * r + config.robot.place_padding_m, _placeable_bounds(config),
+                            clearance, reach, clear_of_stranded)
     usable = np.flatnonzero(~np.isnan(yaw_offset))
     if usable.size == 0:
         return None
